@@ -1,0 +1,169 @@
+//! One MTU step: clamp excitation, solve the contraction model, and the activation derivative.
+
+use crate::activation::{activation_derivative, effective_activation};
+use crate::params::{MuscleConfig, MuscleModel, MuscleParams, MuscleState};
+use crate::{gh2010, m2012};
+
+/// Everything one MTU produces in a step. Forces along the fiber are *not* multiplied by cos α;
+/// `tendon_force ≈ (active_fiber_force + passive_fiber_force)·cos α` at equilibrium.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct MuscleOutput {
+    /// Excitation u after clamping to [min_excitation, max_excitation] [-].
+    pub excitation: f64,
+    /// Activation a used for the force (clamped state activation) [-].
+    pub activation: f64,
+    /// da/dt [1/s].
+    pub activation_rate: f64,
+    /// Fiber length l_M (after the internal floor/ceiling clamp) \[m\].
+    pub fiber_length: f64,
+    /// Normalized fiber length l_M/l_opt [-] (SCONE sensor L).
+    pub fiber_length_norm: f64,
+    /// Fiber velocity dl_M/dt [m/s], positive = lengthening; the plant integrates it.
+    pub fiber_velocity: f64,
+    /// Fiber velocity over l_opt [l_opt/s], positive = lengthening (SCONE sensor V; not divided
+    /// by v_max).
+    pub fiber_velocity_norm: f64,
+    /// Pennation angle α \[rad\].
+    pub pennation: f64,
+    /// Tendon length l_T \[m\] (below l_s when slack).
+    pub tendon_length: f64,
+    /// Tendon force = MTU force \[N\].
+    pub tendon_force: f64,
+    /// Active (contractile) fiber force F_max a f_L f_V along the fiber \[N\].
+    pub active_fiber_force: f64,
+    /// Passive fiber force along the fiber \[N\]: parallel elastic + damping (M2012, OpenSim's
+    /// convention) or parallel elastic − buffer (GH2010).
+    pub passive_fiber_force: f64,
+    /// tendon_force / F_max [-] (SCONE sensor F).
+    pub force_norm: f64,
+}
+
+/// Smallest fiber damping used by `eval` [-] (the velocity solve divides by it).
+const MIN_XI: f64 = 1e-6;
+
+impl MuscleParams {
+    /// Evaluates the MTU at MTU length `l_mtu` \[m\] and velocity `v_mtu` [m/s] for `excitation`.
+    ///
+    /// Closed form, allocation-free. The fiber length is clamped to a floor (pennation limit
+    /// α ≤ acos 0.1, and the model's active-range end) and a ceiling of 10 l_opt; at the floor
+    /// the fiber may only lengthen, and `fiber_length` in the output is the clamped value (the
+    /// plant may copy it back into the state). Any finite `l_mtu` and any `state.fiber_length`
+    /// (NaN → floor) give finite outputs. `v_mtu` is unused: in both models the fiber length is
+    /// the state and its velocity follows from the force balance.
+    #[inline]
+    pub fn eval(
+        &self,
+        cfg: &MuscleConfig,
+        state: &MuscleState,
+        excitation: f64,
+        l_mtu: f64,
+        v_mtu: f64,
+    ) -> MuscleOutput {
+        let _ = v_mtu;
+        let u = excitation.max(cfg.min_excitation).min(cfg.max_excitation);
+        let a = effective_activation(cfg.activation, state.activation, cfg.min_excitation);
+        let da = activation_derivative(
+            cfg.activation,
+            self.activation_rate,
+            self.deactivation_rate,
+            u,
+            a,
+        );
+        let f_max = self.max_isometric_force;
+        let (c, fiber, f_t, active, passive, v) = match cfg.model {
+            MuscleModel::M2012Fast { xi } => {
+                // xi ≤ 0 fails `MuscleConfig::validate`; the floor keeps an unchecked config finite.
+                let xi = xi.max(MIN_XI);
+                let c = m2012::consts(self);
+                let s = m2012::solve(&c, xi, a, state.fiber_length, l_mtu);
+                (c, s.fiber, s.f_t, s.active, s.f_p + xi * s.v, s.v)
+            }
+            MuscleModel::GH2010 => {
+                let c = gh2010::consts(self);
+                let s = gh2010::solve(&c, a, state.fiber_length, l_mtu);
+                let active = a * s.f_l * s.f_v;
+                (c, s.fiber, s.f_se, active, s.f_pe - s.f_be, s.v)
+            }
+        };
+        // v is in v_max l_opt per second; the SCONE sensor wants l_opt per second.
+        let fiber_velocity_norm = v * self.max_contraction_velocity;
+        MuscleOutput {
+            excitation: u,
+            activation: a,
+            activation_rate: da,
+            fiber_length: fiber.length,
+            fiber_length_norm: fiber.norm,
+            fiber_velocity: fiber_velocity_norm * c.l_opt,
+            fiber_velocity_norm,
+            pennation: fiber.alpha(),
+            tendon_length: fiber.tendon_length,
+            tendon_force: f_t * f_max,
+            active_fiber_force: active * f_max,
+            passive_fiber_force: passive * f_max,
+            force_norm: f_t,
+        }
+    }
+
+    /// Fiber length \[m\] in static equilibrium (v = 0) at MTU length `l_mtu` \[m\] and
+    /// `activation`: F_T(l_MTU − l_M cos α) = F_max(a f_L + f_P)cos α (SCONE's
+    /// `zero_velocity_equilibration`; GH2010 adds the buffer element).
+    ///
+    /// Bisection for a root on [floor, ceiling]: the residual (fiber − tendon force)
+    /// is ≤ 0 at the floor and ≥ 0 once the tendon is slack and the fiber passive force takes
+    /// over, so a root exists. When the MTU is so short that the fiber is force-free with the
+    /// tendon just slack, the bisection returns that length (tendon exactly at l_s), the lower
+    /// end of the force-free interval. A non-finite `l_mtu` returns the floor.
+    pub fn equilibrium_fiber_length(&self, cfg: &MuscleConfig, l_mtu: f64, activation: f64) -> f64 {
+        let a = effective_activation(cfg.activation, activation, cfg.min_excitation);
+        match cfg.model {
+            MuscleModel::M2012Fast { .. } => {
+                let c = m2012::consts(self);
+                bisect(c.l_min, c.l_max, l_mtu, |l| {
+                    m2012::static_residual(&c, a, l, l_mtu)
+                })
+            }
+            MuscleModel::GH2010 => {
+                let c = gh2010::consts(self);
+                bisect(c.l_min, c.l_max, l_mtu, |l| {
+                    gh2010::static_residual(&c, a, l, l_mtu)
+                })
+            }
+        }
+    }
+
+    /// Initial state: activation `activation` and the static-equilibrium fiber length.
+    pub fn equilibrium_state(
+        &self,
+        cfg: &MuscleConfig,
+        l_mtu: f64,
+        activation: f64,
+    ) -> MuscleState {
+        MuscleState {
+            activation,
+            fiber_length: self.equilibrium_fiber_length(cfg, l_mtu, activation),
+        }
+    }
+}
+
+/// Shortest sign change of `r` from < 0 to ≥ 0 on [lo, hi], to f64 resolution.
+fn bisect(mut lo: f64, mut hi: f64, l_mtu: f64, r: impl Fn(f64) -> f64) -> f64 {
+    if !l_mtu.is_finite() || r(lo) >= 0.0 {
+        return lo;
+    }
+    if r(hi) < 0.0 {
+        return hi;
+    }
+    // 200 halvings reach the f64 resolution of any bracket; the loop exits earlier.
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if mid <= lo || mid >= hi {
+            break;
+        }
+        if r(mid) < 0.0 {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    hi
+}
