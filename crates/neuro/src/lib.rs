@@ -1,1 +1,40 @@
-//! neuro
+//! neuro: neural control of the planar H0918 walker. Knows nothing about rigid bodies:
+//! it reads a plain [`Sensors`] snapshot per control step (kept in a [`SensorHistory`]
+//! for delays) and writes per-muscle [`Excitations`] with separate contributions.
+//!
+//! Contents:
+//! - [`sensors`]: [`ModelInfo`], [`Sensors`], [`SensorHistory`] (delayed reads, SCONE §2.6).
+//! - [`excitation`]: [`Excitations`] (motor / reflex / vestibular, clamp [0.01, 1]).
+//! - [`controller`]: the [`Controller`] trait and [`build_controller`] (dispatch on the block key).
+//! - [`gait_state`]: SCONE's GaitStateController and its five-state machine (§2.2).
+//! - [`reflex`]: ReflexController, MuscleReflex, DofReflex, ConditionalMuscleReflex (§2.3–2.4).
+//! - [`matsuoka`]: Matsuoka neurons (study Eqs. 1–3), networks, RK4, half-centre theory.
+//! - [`cpg`]: the study's UBG / TLU CPG controller (§3.2–3.5, Tables I–II), networks as data
+//!   files under `models/networks/`.
+//! - [`periodicity`]: the feedback-free periodicity measure (§3.7.1).
+
+mod par;
+
+pub mod controller;
+pub mod cpg;
+pub mod excitation;
+pub mod gait_state;
+pub mod matsuoka;
+pub mod periodicity;
+pub mod reflex;
+pub mod sensors;
+
+pub use controller::{build_controller, Controller, CONTROLLER_KEYS};
+pub use cpg::{Basis, CpgController, FreeSet, Term};
+pub use excitation::{Contribution, Excitations};
+pub use gait_state::{gait_transitions, GaitState, GaitStateController, GaitThresholds, LegStatus};
+pub use matsuoka::{Network, NetworkState, NeuronParams, Rk4, Synapse};
+pub use periodicity::{find_peaks, periodicity, Peak, Periodicity, PeriodicitySettings};
+pub use reflex::{DofReflex, MuscleReflex, Reflex, ReflexController};
+pub use sensors::{
+    DofSensors, HistoryError, LegSensors, ModelInfo, MuscleSensors, SensorHistory, Sensors, Side,
+    Signal,
+};
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,108 @@
+//! Parameter requests with SCONE's naming: a prefix stack (`S00011.`, `T-S.`) and the
+//! controller's own `auto_std_*` (scone-semantics.md §2.3, §4.1).
+
+use optim::{parse_spec, AutoStd, Params, Spec};
+use zml::Node;
+
+/// What builders hold while they create parameters.
+pub(crate) struct ParCtx<'a> {
+    params: &'a mut dyn Params,
+    prefix: String,
+    pub auto: AutoStd,
+}
+
+impl<'a> ParCtx<'a> {
+    pub fn new(params: &'a mut dyn Params) -> Self {
+        ParCtx {
+            params,
+            prefix: String::new(),
+            auto: AutoStd::default(),
+        }
+    }
+
+    /// Current prefix length, to restore with [`ParCtx::pop`].
+    pub fn push(&mut self, part: &str) -> usize {
+        let n = self.prefix.len();
+        self.prefix.push_str(part);
+        n
+    }
+
+    pub fn pop(&mut self, len: usize) {
+        self.prefix.truncate(len);
+    }
+
+    /// Reads `auto_std_factor/offset/minimum` from `node` (inherits the current values).
+    pub fn read_auto_std(&mut self, node: &Node) -> zml::Result<()> {
+        if let Some(v) = node.opt_f64("auto_std_factor")? {
+            self.auto.factor = v;
+        }
+        if let Some(v) = node.opt_f64("auto_std_offset")? {
+            self.auto.offset = v;
+        }
+        if let Some(v) = node.opt_f64("auto_std_minimum")? {
+            self.auto.minimum = v;
+        }
+        Ok(())
+    }
+
+    /// The value of parameter `<prefix><name>` written as `spec`; errors are located at `at`.
+    pub fn get_spec(&mut self, at: &Node, name: &str, spec: &str) -> zml::Result<f64> {
+        let full = format!("{}{}", self.prefix, name);
+        // Resolve `~x` with this controller's auto std, then hand the explicit spec on.
+        let explicit = match parse_spec(spec, self.auto).map_err(|e| at.error(e))? {
+            Spec::Const(v) => format!("{v}"),
+            Spec::Free {
+                mean,
+                std,
+                min,
+                max,
+            } => format!("{mean}~{std}<{min},{max}>"),
+            Spec::Ref(r) => r,
+        };
+        self.params
+            .get(&full, &explicit)
+            .map_err(|e| at.error(format!("parameter `{full}`: {e}")))
+    }
+
+    /// Like [`ParCtx::get_spec`] but the parameter is fixed at its mean (a constant);
+    /// it is still requested by its full name, so a caller's `Params` may supply it.
+    pub fn get_fixed(&mut self, at: &Node, name: &str, spec: &str) -> zml::Result<f64> {
+        let mean = match parse_spec(spec, self.auto).map_err(|e| at.error(e))? {
+            Spec::Const(v) => v,
+            Spec::Free { mean, .. } => mean,
+            Spec::Ref(r) => return self.get_spec(at, name, &r),
+        };
+        self.get_spec(at, name, &format!("{mean}"))
+    }
+
+    /// Parameter `name` from the optional child `key` of `node`, else the constant `default`.
+    pub fn get_opt(
+        &mut self,
+        node: &Node,
+        key: &str,
+        name: &str,
+        default: f64,
+    ) -> zml::Result<f64> {
+        match node.get(key) {
+            Some(c) => {
+                let t = c.text()?.to_string();
+                self.get_spec(c, name, &t)
+            }
+            None => Ok(default),
+        }
+    }
+}
+
+/// Errors on any child of `node` whose key is not in `known` (keys starting with `$` are variables).
+pub(crate) fn check_keys(node: &Node, known: &[&str]) -> zml::Result<()> {
+    for c in &node.children {
+        if !known.contains(&c.key.as_str()) {
+            return Err(c.error(format!(
+                "unknown key in `{}` (known: {})",
+                node.key,
+                known.join(", ")
+            )));
+        }
+    }
+    Ok(())
+}
