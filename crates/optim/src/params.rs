@@ -7,24 +7,36 @@ use serde::{Deserialize, Serialize};
 /// One free parameter. Units are those of the quantity it sets.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct ParInfo {
+    /// Full name, e.g. `leg0_l.hamstrings.KL` (prefixes joined with `.`).
     pub name: String,
+    /// Initial mean of the search distribution (parameter units).
     pub mean: f64,
+    /// Initial std (parameter units); 0 means fixed (not free) in a [`crate::Cma`] run.
     pub std: f64,
+    /// Lower bound (parameter units; ±[`DEFAULT_BOUND`] when none is written).
     pub min: f64,
+    /// Upper bound (parameter units).
     pub max: f64,
 }
 
 /// How a std is chosen when only `~x` is written (SCONE's `auto_std_*`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct AutoStd {
+    /// std = factor·|mean| + offset (dimensionless).
     pub factor: f64,
+    /// Added to the std (parameter units).
     pub offset: f64,
+    /// Smallest automatic std (parameter units).
     pub minimum: f64,
 }
 
 impl Default for AutoStd {
     fn default() -> Self {
-        AutoStd { factor: 0.1, offset: 0.0, minimum: 0.01 }
+        AutoStd {
+            factor: 0.1,
+            offset: 0.0,
+            minimum: 0.01,
+        }
     }
 }
 
@@ -37,7 +49,12 @@ pub enum Spec {
     /// A plain number: a constant, not a parameter.
     Const(f64),
     /// A free parameter (its name is filled in by the caller).
-    Free { mean: f64, std: f64, min: f64, max: f64 },
+    Free {
+        mean: f64,
+        std: f64,
+        min: f64,
+        max: f64,
+    },
     /// A value starting with a letter: a reference to another parameter's name.
     Ref(String),
 }
@@ -53,7 +70,11 @@ pub fn parse_spec(text: &str, auto: AutoStd) -> Result<Spec, String> {
     }
     let bad = |what: &str| format!("`{text}`: {what}");
     let num = |s: &str| -> Result<f64, String> {
-        s.trim().parse::<f64>().ok().filter(|v| v.is_finite()).ok_or_else(|| bad(&format!("`{s}` is not a finite number")))
+        s.trim()
+            .parse::<f64>()
+            .ok()
+            .filter(|v| v.is_finite())
+            .ok_or_else(|| bad(&format!("`{s}` is not a finite number")))
     };
     // Split off the bounds part: first of '<', '[', '('.
     let (head, bounds) = match t.find(['<', '[', '(']) {
@@ -63,8 +84,12 @@ pub fn parse_spec(text: &str, auto: AutoStd) -> Result<Spec, String> {
                 "[" => ']',
                 _ => ')',
             };
-            let inner = t[i + 1..].strip_suffix(close).ok_or_else(|| bad("unterminated bounds"))?;
-            let (a, b) = inner.split_once(',').ok_or_else(|| bad("bounds need `min,max`"))?;
+            let inner = t[i + 1..]
+                .strip_suffix(close)
+                .ok_or_else(|| bad("unterminated bounds"))?;
+            let (a, b) = inner
+                .split_once(',')
+                .ok_or_else(|| bad("bounds need `min,max`"))?;
             (&t[..i], Some((num(a)?, num(b)?)))
         }
         None => (t, None),
@@ -73,7 +98,11 @@ pub fn parse_spec(text: &str, auto: AutoStd) -> Result<Spec, String> {
         Some((m, s)) => (m, Some(s)),
         None => (head, None),
     };
-    let mut mean = if mean_s.trim().is_empty() { None } else { Some(num(mean_s)?) };
+    let mut mean = if mean_s.trim().is_empty() {
+        None
+    } else {
+        Some(num(mean_s)?)
+    };
     let mut std = std_s.map(num).transpose()?;
     if std.is_none() && bounds.is_none() {
         return match mean {
@@ -110,7 +139,12 @@ pub fn parse_spec(text: &str, auto: AutoStd) -> Result<Spec, String> {
     if std == 0.0 {
         return Ok(Spec::Const(mean));
     }
-    Ok(Spec::Free { mean, std, min, max })
+    Ok(Spec::Free {
+        mean,
+        std,
+        min,
+        max,
+    })
 }
 
 /// What model builders ask for parameters (SCONE's `Params`).
@@ -124,8 +158,11 @@ pub trait Params {
 /// first sight a free parameter is registered with its mean as value.
 #[derive(Clone, Debug, Default, Serialize, Deserialize)]
 pub struct SearchPoint {
+    /// The registered free parameters, in creation order.
     pub infos: Vec<ParInfo>,
+    /// One value per parameter of `infos` (parameter units).
     pub values: Vec<f64>,
+    /// How `~x` specs get their std.
     pub auto_std: AutoStd,
 }
 
@@ -137,7 +174,11 @@ impl SearchPoint {
     /// A point of `infos` at `values` (same order).
     pub fn with_values(infos: Vec<ParInfo>, values: Vec<f64>) -> Self {
         assert_eq!(infos.len(), values.len(), "one value per parameter");
-        SearchPoint { infos, values, auto_std: AutoStd::default() }
+        SearchPoint {
+            infos,
+            values,
+            auto_std: AutoStd::default(),
+        }
     }
 
     pub fn index_of(&self, name: &str) -> Option<usize> {
@@ -164,12 +205,25 @@ impl Params for SearchPoint {
         }
         match parse_spec(spec, self.auto_std)? {
             Spec::Const(v) => Ok(v),
-            Spec::Free { mean, std, min, max } => {
-                self.infos.push(ParInfo { name: name.to_string(), mean, std, min, max });
+            Spec::Free {
+                mean,
+                std,
+                min,
+                max,
+            } => {
+                self.infos.push(ParInfo {
+                    name: name.to_string(),
+                    mean,
+                    std,
+                    min,
+                    max,
+                });
                 self.values.push(mean);
                 Ok(mean)
             }
-            Spec::Ref(r) => self.value(&r).ok_or_else(|| format!("`{spec}` refers to unknown parameter `{r}`")),
+            Spec::Ref(r) => self
+                .value(&r)
+                .ok_or_else(|| format!("`{spec}` refers to unknown parameter `{r}`")),
         }
     }
 }
@@ -180,7 +234,12 @@ mod tests {
 
     fn free(t: &str) -> (f64, f64, f64, f64) {
         match parse_spec(t, AutoStd::default()).unwrap() {
-            Spec::Free { mean, std, min, max } => (mean, std, min, max),
+            Spec::Free {
+                mean,
+                std,
+                min,
+                max,
+            } => (mean, std, min, max),
             s => panic!("{t}: {s:?}"),
         }
     }
@@ -199,14 +258,29 @@ mod tests {
         assert_eq!(free("<0,2>"), (1.0, 0.5, 0.0, 2.0));
         assert_eq!(free("[0,2]").2, 0.0);
         assert_eq!(free("1~0.5"), (1.0, 0.5, -DEFAULT_BOUND, DEFAULT_BOUND));
-        assert_eq!(parse_spec("-0.105", AutoStd::default()), Ok(Spec::Const(-0.105)));
+        assert_eq!(
+            parse_spec("-0.105", AutoStd::default()),
+            Ok(Spec::Const(-0.105))
+        );
         assert_eq!(parse_spec("2~0", AutoStd::default()), Ok(Spec::Const(2.0)));
-        assert_eq!(parse_spec("other.KL", AutoStd::default()), Ok(Spec::Ref("other.KL".into())));
+        assert_eq!(
+            parse_spec("other.KL", AutoStd::default()),
+            Ok(Spec::Ref("other.KL".into()))
+        );
     }
 
     #[test]
     fn bad_specs() {
-        for t in ["", "~x", "3~0.1<5,10>", "1~0.1<2,1>", "1~0.1<0,2", "1~-1", "1e999~1", "~1<0;2>"] {
+        for t in [
+            "",
+            "~x",
+            "3~0.1<5,10>",
+            "1~0.1<2,1>",
+            "1~0.1<0,2",
+            "1~-1",
+            "1e999~1",
+            "~1<0;2>",
+        ] {
             assert!(parse_spec(t, AutoStd::default()).is_err(), "{t}");
         }
     }
@@ -216,7 +290,11 @@ mod tests {
         let mut p = SearchPoint::new();
         assert_eq!(p.get("a.KL", "~1.1<-10,10>").unwrap(), 1.1);
         assert_eq!(p.get("a.C0", "0.5").unwrap(), 0.5);
-        assert_eq!(p.get("a.KL", "~9<-10,10>").unwrap(), 1.1, "same name is shared");
+        assert_eq!(
+            p.get("a.KL", "~9<-10,10>").unwrap(),
+            1.1,
+            "same name is shared"
+        );
         assert_eq!(p.len(), 1);
         let mut q = SearchPoint::with_values(p.infos.clone(), vec![2.5]);
         assert_eq!(q.get("a.KL", "~1.1<-10,10>").unwrap(), 2.5);

@@ -1,0 +1,70 @@
+//! One error type for the crate: every failure names the file (and line) it concerns.
+
+use std::fmt;
+use std::path::PathBuf;
+
+/// What went wrong in `optim`. Displays as `file:line: message` where a file is involved.
+#[derive(Debug)]
+pub enum Error {
+    /// Reading or writing `path` failed.
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    /// A malformed `.par` file: `line` is 1-based.
+    Par {
+        file: String,
+        line: usize,
+        msg: String,
+    },
+    /// A checkpoint that cannot be written or read back.
+    Checkpoint { path: PathBuf, msg: String },
+    /// Settings or parameters that cannot define a search (e.g. λ < 2, no free parameter).
+    Settings(String),
+    /// An ask/tell call out of order or with the wrong number of fitness values.
+    Usage(String),
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Error::Io { path, source } => write!(f, "{}: {source}", path.display()),
+            Error::Par { file, line, msg } => write!(f, "{file}:{line}: {msg}"),
+            Error::Checkpoint { path, msg } => write!(f, "{}: checkpoint: {msg}", path.display()),
+            Error::Settings(m) => write!(f, "CMA-ES settings: {m}"),
+            Error::Usage(m) => write!(f, "CMA-ES usage: {m}"),
+        }
+    }
+}
+
+impl std::error::Error for Error {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            Error::Io { source, .. } => Some(source),
+            _ => None,
+        }
+    }
+}
+
+pub type Result<T> = std::result::Result<T, Error>;
+
+pub(crate) fn io(path: &std::path::Path) -> impl FnOnce(std::io::Error) -> Error + '_ {
+    move |source| Error::Io {
+        path: path.to_path_buf(),
+        source,
+    }
+}
+
+/// Writes `bytes` to `path` atomically: a temporary file in the same folder, synced, then renamed.
+pub(crate) fn write_atomic(path: &std::path::Path, bytes: &[u8]) -> Result<()> {
+    use std::io::Write;
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    {
+        let mut file = std::fs::File::create(&tmp).map_err(io(&tmp))?;
+        file.write_all(bytes).map_err(io(&tmp))?;
+        file.sync_all().map_err(io(&tmp))?;
+    }
+    std::fs::rename(&tmp, path).map_err(io(path))
+}
