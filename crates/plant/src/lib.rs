@@ -1,1 +1,43 @@
-//! plant
+//! plant: SCONE's planar H0918 musculoskeletal model in reduced coordinates.
+//!
+//! MuJoCo-style split: an immutable [`Model`] (from an `.hfd` file), a small copyable
+//! [`State`] (t, q, q̇, muscle states) and [`Data`] (outputs and scratch of the last step).
+//!
+//! | module | contents |
+//! |---|---|
+//! | [`model`] | [`Model`], file-level types (bodies, joints, muscles, geometry, dofs), compiled links, [`Settings`], [`Friction`] |
+//! | `load`, `compile` | `.hfd` loader ([`Model::from_file`]) and writer ([`Model::to_hfd`]); welding, DOF mapping |
+//! | `config` | [`Model::apply_hfd_config`]: friction law, muscle model, activation dynamics from scenario/HfdConfig blocks |
+//! | [`kinematics`] | link poses, velocities, centripetal accelerations; point forces → generalized forces |
+//! | [`dynamics`] | mass matrix, bias forces, energies, Cholesky solve |
+//! | [`forces`] | joint limits (pnld), Hunt–Crossley contact with Hollars / regularized-Coulomb friction, 3-D muscle paths |
+//! | [`step`] | [`State`], [`Data`], [`step()`]: kinematics → forces → dynamics → integration |
+//! | [`init`] | SCONE state files, `initial_state_offset`, `initial_load` fit, muscle equilibration |
+//! | [`bench`] | [`bench::simulate_constant_excitation`], per-stage costs |
+//!
+//! Units: SI and radians; degrees only in files. DOF order is the model file's (H0918:
+//! pelvis_tilt, pelvis_tx, pelvis_ty, hip/knee/ankle right, hip/knee/ankle left). Legs: 0 = right,
+//! 1 = left. Equations: `shared/docs/equations.md` §0–4.
+
+// Units are written in brackets (`[m]`, `[s]`), which rustdoc would read as links.
+#![allow(rustdoc::broken_intra_doc_links)]
+
+pub mod bench;
+mod compile;
+mod config;
+pub mod dynamics;
+pub mod forces;
+pub mod init;
+pub mod kinematics;
+mod load;
+pub mod model;
+pub mod step;
+
+pub use init::{
+    add_state_offset, equilibrate_muscles, fit_initial_load, read_init_state, state_names,
+    InitialLoadFit,
+};
+pub use load::LoadError;
+pub use model::{Friction, Model, Settings, DEFAULT_SUBSTEP, MAX_MUSCLES, NDOF, NLINK};
+pub use model::{MatN, VecN, V2};
+pub use step::{forward, step, step_with_torques, BodyPose, Data, State, StepError};

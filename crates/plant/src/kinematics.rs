@@ -1,0 +1,133 @@
+//! Planar forward kinematics of the link tree (equations.md §1.2): link angles, frame origins,
+//! COMs, their velocities and velocity-product (centripetal) accelerations, DOF pivots; and the
+//! mapping of world point forces to generalized forces, Q = Jᵀf.
+
+use crate::model::*;
+
+/// Kinematic quantities of all links for one (q, q̇). Plain data, `Copy`.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Kinematics {
+    /// Absolute link angle θ [rad].
+    pub theta: [f64; NLINK],
+    /// Absolute angular velocity θ̇ [rad/s].
+    pub omega: [f64; NLINK],
+    /// cos θ, sin θ [-].
+    pub cs: [(f64, f64); NLINK],
+    /// Link frame origin in world [m].
+    pub origin: [V2; NLINK],
+    /// Link frame origin velocity [m/s].
+    pub origin_vel: [V2; NLINK],
+    /// Origin acceleration at q̈ = 0 (velocity products only) [m/s²].
+    pub origin_acc0: [V2; NLINK],
+    /// Link COM in world [m].
+    pub com: [V2; NLINK],
+    /// Link COM velocity [m/s].
+    pub com_vel: [V2; NLINK],
+    /// COM acceleration at q̈ = 0 [m/s²].
+    pub com_acc0: [V2; NLINK],
+    /// World pivot of each rotational DOF (the joint point; the root origin for the tilt) [m].
+    pub pivot: [V2; NDOF],
+}
+
+/// R(θ)·v for a stored (cos θ, sin θ).
+#[inline]
+pub fn rot((c, s): (f64, f64), v: V2) -> V2 {
+    V2::new(c * v.x - s * v.y, s * v.x + c * v.y)
+}
+
+/// Perpendicular s⊥ = (−s_y, s_x).
+#[inline]
+pub fn perp(v: V2) -> V2 {
+    V2::new(-v.y, v.x)
+}
+
+/// z-component of the 2-D cross product a × b.
+#[inline]
+pub fn cross(a: V2, b: V2) -> f64 {
+    a.x * b.y - a.y * b.x
+}
+
+/// (q, q̇) ⇒ link angles, origins, COMs, velocities, centripetal accelerations, DOF pivots.
+pub fn kinematics(model: &Model, q: &VecN, qd: &VecN, k: &mut Kinematics) {
+    let (tx, ty, tilt) = model.root_dofs;
+    for (l, link) in model.links.iter().enumerate() {
+        match link.parent {
+            None => {
+                // θ_T = φ; the root origin is (pelvis_tx, pelvis_ty) (equations.md §1.1).
+                k.theta[l] = q[tilt];
+                k.omega[l] = qd[tilt];
+                k.cs[l] = (q[tilt].cos(), q[tilt].sin());
+                k.origin[l] = V2::new(q[tx], q[ty]);
+                k.origin_vel[l] = V2::new(qd[tx], qd[ty]);
+                k.origin_acc0[l] = V2::zeros();
+                k.pivot[tilt] = k.origin[l];
+            }
+            Some(p) => {
+                // θ_i = θ_p + q_i; o_i = o_p + R(θ_p)a_i − R(θ_i)b_i; a⁽⁰⁾ = −Σ θ̇²ℓ (§1.2).
+                k.theta[l] = k.theta[p] + q[link.dof];
+                k.omega[l] = k.omega[p] + qd[link.dof];
+                k.cs[l] = (k.theta[l].cos(), k.theta[l].sin());
+                let ra = rot(k.cs[p], link.joint_in_parent);
+                let rb = rot(k.cs[l], link.joint_in_child);
+                let joint = k.origin[p] + ra;
+                k.pivot[link.dof] = joint;
+                k.origin[l] = joint - rb;
+                k.origin_vel[l] = k.origin_vel[p] + k.omega[p] * perp(ra) - k.omega[l] * perp(rb);
+                k.origin_acc0[l] =
+                    k.origin_acc0[p] - k.omega[p] * k.omega[p] * ra + k.omega[l] * k.omega[l] * rb;
+            }
+        }
+        let rc = rot(k.cs[l], link.com);
+        k.com[l] = k.origin[l] + rc;
+        k.com_vel[l] = k.origin_vel[l] + k.omega[l] * perp(rc);
+        k.com_acc0[l] = k.origin_acc0[l] - k.omega[l] * k.omega[l] * rc;
+    }
+}
+
+impl Kinematics {
+    /// World position of a point fixed in link `l` at `local` [m].
+    #[inline]
+    pub fn point(&self, l: usize, local: V2) -> V2 {
+        self.origin[l] + rot(self.cs[l], local)
+    }
+
+    /// World velocity of the link-`l` material point currently at world `x` [m/s].
+    #[inline]
+    pub fn velocity_at(&self, l: usize, x: V2) -> V2 {
+        self.origin_vel[l] + self.omega[l] * perp(x - self.origin[l])
+    }
+
+    /// Adds the generalized force of a world force `f` [N] applied at world point `x` on link
+    /// `l`: Q_tx += f_x, Q_ty += f_y, Q_d += (x − pivot_d) × f for each rotational DOF d on
+    /// the chain (Q = Jᵀf, equations.md §1.3).
+    #[inline]
+    pub fn add_point_force(&self, model: &Model, l: usize, x: V2, f: V2, qf: &mut VecN) {
+        let (tx, ty, _) = model.root_dofs;
+        qf[tx] += f.x;
+        qf[ty] += f.y;
+        let link = &model.links[l];
+        for &d in &link.chain[..link.chain_len] {
+            qf[d] += cross(x - self.pivot[d], f);
+        }
+    }
+
+    /// As [`Kinematics::add_point_force`] on the hinge DOFs only (chain[0] is the root tilt):
+    /// for internal force pairs (muscles) the root terms cancel exactly, Σf = 0 and
+    /// Σ(x − o)×f = (x_a − x_b)×ê = 0.
+    #[inline]
+    pub fn add_point_force_hinges(&self, model: &Model, l: usize, x: V2, f: V2, qf: &mut VecN) {
+        let link = &model.links[l];
+        for &d in &link.chain[1..link.chain_len] {
+            qf[d] += cross(x - self.pivot[d], f);
+        }
+    }
+
+    /// Adds the generalized force of a pure torque τ [N·m] on link `l`: Q_d += τ on its chain.
+    #[inline]
+    pub fn add_torque(&self, model: &Model, l: usize, tau: f64, qf: &mut VecN) {
+        let link = &model.links[l];
+        for &d in &link.chain[..link.chain_len] {
+            qf[d] += tau;
+        }
+    }
+}

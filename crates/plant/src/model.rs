@@ -1,0 +1,421 @@
+//! The immutable `Model`: the file-level description of an `.hfd` model (bodies, joints,
+//! muscles, geometry, dofs, in SI units) and the compiled planar tree built from it
+//! (links after welding, DOF columns, contact spheres, muscle paths).
+
+use nalgebra::{SMatrix, SVector, Vector2};
+
+/// Number of generalized coordinates of the planar biped (3 for the pelvis, 3 per leg).
+pub const NDOF: usize = 9;
+/// Number of rigid links after welding (trunk + thigh, shank, foot per leg).
+pub const NLINK: usize = 7;
+/// Most muscles a model may have (`State` keeps fixed-size muscle arrays).
+pub const MAX_MUSCLES: usize = 32;
+/// Most via points per muscle path.
+pub const MAX_PATH_POINTS: usize = 8;
+/// Most contact spheres.
+pub const MAX_CONTACTS: usize = 8;
+/// Most DOF columns that move one link (tilt + hinge joints on the chain from the root).
+pub const MAX_CHAIN: usize = 6;
+
+/// Generalized vector (DOF order of the model file) [rad | m | N·m | N …].
+pub type VecN = SVector<f64, NDOF>;
+/// Generalized matrix.
+pub type MatN = SMatrix<f64, NDOF, NDOF>;
+/// Planar vector [m].
+pub type V2 = Vector2<f64>;
+
+/// Contact material (`material { … }`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Material {
+    pub name: String,
+    /// Static friction coefficient [-].
+    pub static_friction: f64,
+    /// Dynamic friction coefficient [-].
+    pub dynamic_friction: f64,
+    /// Hyfydy radius-folded Hunt–Crossley stiffness [N^(2/3)/m] (equations.md §3.2).
+    pub stiffness: f64,
+    /// Hunt–Crossley dissipation c [s/m].
+    pub damping: f64,
+}
+
+/// `model_options { … }` values used as defaults.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ModelOptions {
+    /// Hyfydy joint constraint spring [N/m] (unused: joints are exact here; kept for round trips).
+    pub joint_stiffness: f64,
+    /// Default joint-limit stiffness [N·m/rad].
+    pub joint_limit_stiffness: f64,
+}
+
+impl Default for ModelOptions {
+    fn default() -> Self {
+        // Hyfydy defaults [S, HFD-MAN model_options].
+        ModelOptions {
+            joint_stiffness: 1e6,
+            joint_limit_stiffness: 500.0,
+        }
+    }
+}
+
+/// A body as written in the file (frame at its centre of mass).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Body {
+    pub name: String,
+    /// Mass [kg].
+    pub mass: f64,
+    /// Principal inertia about the COM (x, y, z) [kg·m²]; only z is used.
+    pub inertia: [f64; 3],
+    /// Initial position in world, if given [m] (only its z is used, for the root).
+    pub pos: Option<[f64; 3]>,
+    /// The joint to the parent body, if any.
+    pub joint: Option<Joint>,
+}
+
+/// A joint as written in the file (owned by its child body).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Joint {
+    pub name: String,
+    /// Name of the parent body.
+    pub parent: String,
+    /// Joint point in the parent COM frame [m].
+    pub pos_in_parent: [f64; 3],
+    /// Joint point in the child COM frame [m].
+    pub pos_in_child: [f64; 3],
+    /// Rotation limits about z, (min, max) [rad] (degrees in the file).
+    pub limits: (f64, f64),
+    /// Limit stiffness k_α [N·m/rad] (file value or `model_options` default).
+    pub limit_stiffness: f64,
+    /// Whether `limit_stiffness` was written in the file (for round trips).
+    pub limit_stiffness_given: bool,
+    /// Limit damping k_ω [s/rad], where given (equations.md §2.1).
+    pub limit_damping: Option<f64>,
+    /// Joint constraint stiffness [N/m] where given (unused: exact joints).
+    pub stiffness: Option<f64>,
+}
+
+impl Joint {
+    /// A joint with limits 0..0 about z is welded (the torso's `back`).
+    pub fn is_welded(&self) -> bool {
+        self.limits.0 == 0.0 && self.limits.1 == 0.0
+    }
+}
+
+/// One muscle path point: body name and position in its COM frame [m].
+#[derive(Clone, Debug, PartialEq)]
+pub struct PathPoint {
+    pub body: String,
+    /// Position in the body COM frame (x, y, z) [m].
+    pub pos: [f64; 3],
+}
+
+/// A `point_path_muscle` as written in the file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct MuscleDesc {
+    pub name: String,
+    /// Maximum isometric force [N].
+    pub max_isometric_force: f64,
+    /// Optimal fiber length [m].
+    pub optimal_fiber_length: f64,
+    /// Tendon slack length [m].
+    pub tendon_slack_length: f64,
+    /// Pennation angle at optimal fiber length [rad].
+    pub pennation_angle: f64,
+    /// Activation rate where given [1/s].
+    pub activation_rate: Option<f64>,
+    /// Deactivation rate where given [1/s].
+    pub deactivation_rate: Option<f64>,
+    /// Via points, origin first.
+    pub path: Vec<PathPoint>,
+}
+
+/// Geometry kinds the planar model supports.
+#[derive(Clone, Debug, PartialEq)]
+pub enum Shape {
+    /// Sphere of radius [m].
+    Sphere { radius: f64 },
+    /// Half-space; `normal` is the file's normal before `ori` is applied [-].
+    Plane { normal: [f64; 3] },
+}
+
+/// A `geometry { … }` block.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Geometry {
+    pub name: String,
+    pub shape: Shape,
+    /// Body name (`ground` for the world).
+    pub body: String,
+    /// Position in the body COM frame [m].
+    pub pos: [f64; 3],
+    /// Orientation as XYZ Euler angles [rad] (degrees in the file).
+    pub ori: [f64; 3],
+    /// Material name where given (else the first material).
+    pub material: Option<String>,
+}
+
+/// What a DOF moves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DofKind {
+    /// Root translation along world x.
+    RootX,
+    /// Root translation along world y.
+    RootY,
+    /// Root rotation about z.
+    RootRz,
+    /// Hinge rotation of the joint of link index `usize` (compiled tree).
+    Hinge(usize),
+}
+
+/// A `dof { … }` block.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Dof {
+    pub name: String,
+    /// Source coordinate in the file, e.g. `hip_rz_r`, `pelvis_tx`.
+    pub source: String,
+    /// Nominal range where given [rad | m] (degrees in the file for rotations; not enforced).
+    pub range: Option<(f64, f64)>,
+    /// Default value where given [rad | m].
+    pub default: Option<f64>,
+    /// Whether the file used the old `dof { name = source }` form (for round trips).
+    pub short_form: bool,
+    /// Compiled: what the coordinate moves.
+    pub kind: DofKind,
+}
+
+impl Dof {
+    /// True for rotational coordinates [rad]; false for translations [m].
+    pub fn is_rotation(&self) -> bool {
+        !matches!(self.kind, DofKind::RootX | DofKind::RootY)
+    }
+}
+
+/// A rigid link of the compiled tree (one body, or several welded together).
+/// The link frame is the frame of its primary body (at that body's COM).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Link {
+    /// Primary body name.
+    pub name: String,
+    /// Parent link (None for the root).
+    pub parent: Option<usize>,
+    /// Total mass [kg].
+    pub mass: f64,
+    /// Composite COM in the link frame [m].
+    pub com: V2,
+    /// Composite z-inertia about the composite COM (parallel-axis theorem) [kg·m²].
+    pub inertia: f64,
+    /// Hinge point in the parent link frame [m] (zero for the root).
+    pub joint_in_parent: V2,
+    /// Hinge point in this link frame [m].
+    pub joint_in_child: V2,
+    /// DOF index of the hinge (root: the tilt DOF).
+    pub dof: usize,
+    /// Index into `Model::joints_desc` of the hinge joint (None for the root).
+    pub joint: Option<usize>,
+    /// Rotational DOF columns that move this link, root first (tilt, hip, knee, …).
+    pub chain: [usize; MAX_CHAIN],
+    /// Number of valid entries in `chain`.
+    pub chain_len: usize,
+    /// World z of the link frame [m] (constant; muscle paths are 3-D).
+    pub z: f64,
+    /// Leg side: Some(0) right, Some(1) left, None for the root.
+    pub side: Option<usize>,
+}
+
+/// Joint-limit data per hinge DOF (compiled).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Limit {
+    /// Lower limit [rad].
+    pub min: f64,
+    /// Upper limit [rad].
+    pub max: f64,
+    /// Stiffness k_α [N·m/rad].
+    pub stiffness: f64,
+    /// Damping k_ω [s/rad] (0 where not given).
+    pub damping: f64,
+}
+
+/// A compiled contact sphere.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ContactSphere {
+    pub name: String,
+    /// Link the sphere is fixed to.
+    pub link: usize,
+    /// Centre in the link frame [m].
+    pub center: V2,
+    /// Radius [m].
+    pub radius: f64,
+    /// Leg side (0 right, 1 left).
+    pub side: usize,
+    /// Combined (sphere ⊕ ground) Hunt–Crossley constant k_eff = k₁k₂/(k₁+k₂) [N^(2/3)/m].
+    pub k_eff: f64,
+    /// Combined dissipation c = (c₁+c₂)/2 [s/m].
+    pub damping: f64,
+    /// Combined static friction √(μ₁μ₂) [-].
+    pub mu_static: f64,
+    /// Combined dynamic friction √(μ₁μ₂) [-].
+    pub mu_dynamic: f64,
+}
+
+/// The ground half-space (compiled).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Ground {
+    /// Unit normal in the x–y plane [-].
+    pub normal: V2,
+    /// A point on the plane [m].
+    pub point: V2,
+}
+
+/// A compiled muscle path point.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct LinkPoint {
+    /// Link index.
+    pub link: usize,
+    /// Position in the link frame [m].
+    pub pos: V2,
+    /// Constant world z [m] (body z + point z).
+    pub z: f64,
+}
+
+/// A compiled muscle path.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MusclePath {
+    pub points: [LinkPoint; MAX_PATH_POINTS],
+    /// Number of valid points.
+    pub len: usize,
+}
+
+/// Tangential friction law at the foot contacts.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Friction {
+    /// Hollars/Simbody (`contact_force_hunt_crossley_sb`):
+    /// F_t = F_n[min(v/v_tr,1)(μ_d + 2(μ_s−μ_d)/(1+(v/v_tr)²)) + μ_v v] (equations.md §3.3).
+    Hollars {
+        /// Transition velocity v_tr [m/s].
+        transition_velocity: f64,
+        /// Viscous coefficient μ_v [s/m].
+        viscous: f64,
+    },
+    /// Hyfydy regularized Coulomb (`contact_force_hunt_crossley`): F_t = −v̂ min(η|v|, μ_s F_n).
+    RegularizedCoulomb {
+        /// Viscosity η [N·s/m].
+        viscosity: f64,
+    },
+}
+
+/// Simulation settings; documented defaults. Set before a simulation (e.g. from a scenario).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Settings {
+    /// Gravitational acceleration magnitude, along −y [m/s²]. Default 9.81 (Hyfydy).
+    pub gravity: f64,
+    /// Fixed physics substep [s]. Default [`DEFAULT_SUBSTEP`], chosen by the convergence test.
+    pub substep: f64,
+    /// Friction law. Default Hollars with v_tr = 0.15 m/s, μ_v = 0 (HfdConfigPlanarV2).
+    pub friction: Friction,
+    /// Treat contact normal damping, friction slope and limit damping linearly-implicitly at
+    /// the velocity level (MuJoCo-style). Default true.
+    pub implicit_damping: bool,
+    /// DOFs with q̈ = 0 (with q̇ = 0 they hold their position), e.g. a locked standing posture.
+    pub locked: [bool; NDOF],
+}
+
+/// Default physics substep [s] (see the convergence test `convergence_drop_and_land`).
+pub const DEFAULT_SUBSTEP: f64 = 1e-3;
+
+impl Default for Settings {
+    fn default() -> Self {
+        Settings {
+            gravity: 9.81,
+            substep: DEFAULT_SUBSTEP,
+            friction: Friction::Hollars {
+                transition_velocity: 0.15,
+                viscous: 0.0,
+            },
+            implicit_damping: true,
+            locked: [false; NDOF],
+        }
+    }
+}
+
+/// The immutable model: file description plus the compiled planar tree.
+#[derive(Clone, Debug)]
+pub struct Model {
+    /// Source file.
+    pub file: String,
+    // ---- file level (SI units) ----
+    pub materials: Vec<Material>,
+    pub options: ModelOptions,
+    /// Whether a `model_options` block was present (round trips).
+    pub options_given: bool,
+    /// Bodies in file order, without `ground`.
+    pub bodies: Vec<Body>,
+    /// Whether the file declared a `ground` body.
+    pub has_ground_body: bool,
+    pub muscles_desc: Vec<MuscleDesc>,
+    pub geometries: Vec<Geometry>,
+    pub dofs: Vec<Dof>,
+    // ---- compiled ----
+    /// Links, root first, parents before children.
+    pub links: [Link; NLINK],
+    /// Per original body (same order as `bodies`): (link, frame origin in link frame [m]).
+    pub body_link: Vec<(usize, V2)>,
+    /// Joint limits per DOF (None for root DOFs).
+    pub limits: [Option<Limit>; NDOF],
+    /// Root DOF indices: (tx, ty, tilt).
+    pub root_dofs: (usize, usize, usize),
+    /// For each DOF: the link whose hinge it is (root DOFs: 0).
+    pub dof_link: [usize; NDOF],
+    pub contacts: Vec<ContactSphere>,
+    pub ground: Ground,
+    /// Muscle paths (same order as `muscles`).
+    pub paths: Vec<MusclePath>,
+    /// Muscle model parameters (same order as `muscles_desc`).
+    pub muscles: Vec<muscle::MuscleParams>,
+    /// Leg side (0 right, 1 left) per muscle, from the path's distal link.
+    pub muscle_side: Vec<usize>,
+    /// Foot link per leg (0 right, 1 left): the link carrying the leg's contact spheres.
+    pub foot_link: [usize; 2],
+    /// Total mass [kg].
+    pub total_mass: f64,
+    /// Simulation settings (gravity, substep, friction, implicit damping, locks).
+    pub settings: Settings,
+    /// Muscle model settings passed to `muscle::MuscleParams::eval`.
+    pub muscle_config: muscle::MuscleConfig,
+}
+
+impl Model {
+    /// Index of a DOF by name.
+    pub fn dof_index(&self, name: &str) -> Option<usize> {
+        self.dofs.iter().position(|d| d.name == name)
+    }
+    /// Index of a muscle by name.
+    pub fn muscle_index(&self, name: &str) -> Option<usize> {
+        self.muscles_desc.iter().position(|m| m.name == name)
+    }
+    /// DOF names in coordinate order.
+    pub fn dof_names(&self) -> Vec<String> {
+        self.dofs.iter().map(|d| d.name.clone()).collect()
+    }
+    /// Muscle names in model order.
+    pub fn muscle_names(&self) -> Vec<String> {
+        self.muscles_desc.iter().map(|m| m.name.clone()).collect()
+    }
+    /// Number of muscles.
+    pub fn num_muscles(&self) -> usize {
+        self.muscles_desc.len()
+    }
+    /// Total mass [kg].
+    pub fn total_mass(&self) -> f64 {
+        self.total_mass
+    }
+    /// Body weight m·g [N].
+    pub fn body_weight(&self) -> f64 {
+        self.total_mass * self.settings.gravity
+    }
+    /// Gravity magnitude [m/s²].
+    pub fn gravity(&self) -> f64 {
+        self.settings.gravity
+    }
+    /// Names of the visualized bodies (file order, without ground), matching `Data::body_poses`.
+    pub fn body_names(&self) -> Vec<String> {
+        self.bodies.iter().map(|b| b.name.clone()).collect()
+    }
+}
