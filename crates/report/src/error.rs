@@ -1,0 +1,59 @@
+//! The one error type of the crate: every bad input is reported, never a panic.
+
+use std::path::PathBuf;
+
+/// What went wrong while analysing traces or writing the report.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// A CSV file (normative data) could not be parsed; `line` is 1-based.
+    #[error("{file}:{line}: {msg}")]
+    Csv {
+        file: String,
+        line: usize,
+        msg: String,
+    },
+    /// A file or folder could not be read or written.
+    #[error("{path}: {source}")]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    /// A trace JSON file could not be parsed or written.
+    #[error("{path}: {msg}")]
+    Json { path: PathBuf, msg: String },
+    /// Too few complete strides (heel strike to heel strike of one leg) to average.
+    #[error(
+        "trace `{label}`: {found} complete stride(s) of the {side} leg, at least {needed} needed \
+         (did the model fall, or are heel strikes missing?)"
+    )]
+    TooFewStrides {
+        label: String,
+        side: &'static str,
+        found: usize,
+        needed: usize,
+    },
+    /// A series the report needs is not in the trace.
+    #[error("trace `{label}`: no series named `{name}` (have: {have})")]
+    MissingSeries {
+        label: String,
+        name: String,
+        have: String,
+    },
+    /// The trace is inconsistent (lengths differ, time not increasing, non-finite values ...).
+    #[error("trace `{label}`: {msg}")]
+    BadTrace { label: String, msg: String },
+    /// Nothing to report.
+    #[error("no traces given to the report")]
+    NoTraces,
+    /// The plotting backend failed while drawing a figure.
+    #[error("figure {path}: {msg}")]
+    Plot { path: PathBuf, msg: String },
+}
+
+/// Shorthand used throughout the crate.
+pub type Result<T> = std::result::Result<T, ReportError>;
+
+pub(crate) fn io_err(path: impl Into<PathBuf>) -> impl FnOnce(std::io::Error) -> ReportError {
+    let path = path.into();
+    move |source| ReportError::Io { path, source }
+}

@@ -1,0 +1,40 @@
+//! `report`: the study's tables and figures (§3.9 validation, §4 Table III, Figs. 4–5) from plain
+//! gait traces. Knows nothing about physics: a simulator fills a [`GaitTrace`] (or saves it as
+//! JSON) and [`write_report`] writes Markdown/CSV tables and SVG figures.
+//!
+//! Pipeline: trace → strides (heel strike to heel strike, 0..100 %) → stride means and
+//! spatiotemporal values → Table III, Fig. 4, Fig. 5 against the normative data embedded from
+//! `models/normative/`.
+
+mod csv;
+/// The crate's error type.
+pub mod error;
+/// Fig. 4 (angles, moments, GRF vs % cycle) and Fig. 5 (excitation sources per muscle) as SVG.
+pub mod figures;
+/// Falisse 2019 curves, Perry 1992 EMG on/off, Finley & Cody 1970 ranges: loaders.
+pub mod normative;
+/// Velocity, step frequency, step length, walk ratio.
+pub mod spatiotemporal;
+/// Event detection, stride splitting, time normalization, stride means.
+pub mod stride;
+/// Table III writer with the study's published values as reference.
+pub mod table3;
+/// Trace data types (serde).
+pub mod trace;
+/// `write_report`: everything into one folder.
+pub mod writer;
+
+pub use error::{ReportError, Result};
+pub use figures::{write_fig4, write_fig5, Analysed, FIG4_PANELS, FIG5_MUSCLES};
+pub use normative::{EmgBurst, NormCurve, NormalRange, Normative};
+pub use spatiotemporal::{spatiotemporal, Spatiotemporal};
+pub use stride::{
+    analyze_strides, detect_events, interpolate, normalize_stride, EventOptions, MeanCurve,
+    StrideAnalysis, StrideOptions,
+};
+pub use table3::{
+    study_values, table3_csv, table3_markdown, StudyStage, StudyValues, Table3Row, STUDY_GH2010,
+    STUDY_TABLE3,
+};
+pub use trace::{GaitEvent, GaitSummary, GaitTrace, MuscleTrace, Series, LEFT, RIGHT};
+pub use writer::{write_report, write_report_with, ReportFiles, ReportOptions};
