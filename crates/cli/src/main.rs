@@ -1,1 +1,163 @@
-fn main() {}
+//! `cpg-walk`: optimize and replay SCONE-style gait scenarios.
+//!
+//! Exit codes: 0 ok, 1 runtime failure, 2 bad input or usage, 130 interrupted (Ctrl-C).
+//!
+//! Modules:
+//! - [`scenario`]: `.scone` files → config structs.
+//! - [`measures`]: SCONE measures as per-step accumulators.
+//! - [`objective`]: the simulation objective (model + state + controller + measures).
+//! - [`log`]: MCAP logs for Foxglove.
+//! - [`optimize`], [`replay`], [`check`], [`bench`]: the commands.
+
+use cli::{bench, check, error, optimize, replay};
+
+use clap::{Args, Parser, Subcommand};
+use error::CliError;
+use std::path::PathBuf;
+
+/// Predictive simulation of human walking: SCONE-style scenarios (`.scone`), the planar
+/// H0918 musculoskeletal model, reflex/CPG controllers, CMA-ES, and MCAP logs for Foxglove.
+///
+/// Exit codes: 0 ok, 1 runtime failure, 2 bad input or usage, 130 interrupted (Ctrl-C).
+#[derive(Parser, Debug)]
+#[command(name = "cpg-walk", version, about, long_about)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand, Debug)]
+enum Cmd {
+    /// Optimize a scenario with CMA-ES and write a results folder.
+    ///
+    /// The folder holds a copy of the scenario (`config.scone`), the best parameters whenever
+    /// they improve (`NNNN_<fitness>.par`), a checkpoint per generation (`checkpoint.json`) and
+    /// `optimization.mcap` with per-generation statistics. Ctrl-C finishes the current
+    /// generation, writes the checkpoint and exits with 130.
+    Optimize(OptimizeArgs),
+    /// Re-simulate a result and write a full-state MCAP log plus a summary.
+    Replay(ReplayArgs),
+    /// Validate model (.hfd), scenario (.scone), controller, state (.zml) and .par files.
+    Check(CheckArgs),
+    /// Run the simulation and optimizer benchmarks.
+    Bench(BenchArgs),
+}
+
+#[derive(Args, Debug)]
+pub struct OptimizeArgs {
+    /// Scenario file (`.scone`, SCONE syntax). Not needed with --resume.
+    #[arg(required_unless_present = "resume")]
+    pub scenario: Option<PathBuf>,
+    /// Results folder (default: `results/<scenario name>`). Created if missing.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Number of evaluation threads (default: all cores). Results do not depend on it.
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+    /// Random seed (overrides the scenario's `random_seed`; default 123; a resumed run keeps its own).
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
+    /// Stop after this many generations (overrides the scenario's `max_generations`).
+    #[arg(long, value_name = "G")]
+    pub max_generations: Option<u64>,
+    /// Continue the run in results folder DIR from its last checkpoint.
+    #[arg(long, value_name = "DIR", conflicts_with = "init")]
+    pub resume: Option<PathBuf>,
+    /// Start from a `.par` file (its mean and std columns; replaces the scenario's `init`).
+    #[arg(long, value_name = "PAR")]
+    pub init: Option<PathBuf>,
+    /// Print a JSON summary on stdout at the end (progress goes to stderr).
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct ReplayArgs {
+    /// A `.par` file, or a results folder (its best `.par` is used).
+    pub par_or_dir: PathBuf,
+    /// Scenario file (default: `config.scone` in the results folder / beside the `.par`).
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// Output MCAP file (default: the `.par` path with `.mcap` appended).
+    #[arg(long, value_name = "FILE.mcap")]
+    pub out: Option<PathBuf>,
+    /// Print the summary as one JSON object (fitness, measures, duration_s, fell,
+    /// velocity_mps, step_frequency_hz, step_length_m, cost_of_transport).
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct CheckArgs {
+    /// Files to validate; the type is chosen by extension (.hfd, .scone, .zml, .par).
+    #[arg(required = true, value_name = "FILE")]
+    pub files: Vec<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+pub struct BenchArgs {
+    /// Print results as JSON (`us_per_step` and `realtime_factor` per simulation benchmark).
+    #[arg(long)]
+    pub json: bool,
+    /// Simulated seconds per simulation benchmark.
+    #[arg(long, value_name = "SECONDS", default_value_t = 2.0)]
+    pub duration: f64,
+    /// Scenario for the simulation benchmarks (default: models/gh2010-h0918v3.scone).
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+}
+
+fn run(cli: Cli) -> Result<(), CliError> {
+    match cli.cmd {
+        Cmd::Optimize(a) => optimize::run(&optimize::Options {
+            scenario: a.scenario,
+            out: a.out,
+            threads: a.threads,
+            seed: a.seed,
+            max_generations: a.max_generations,
+            resume: a.resume,
+            init: a.init,
+            json: a.json,
+        }),
+        Cmd::Replay(a) => replay::run(&replay::Options {
+            par_or_dir: a.par_or_dir,
+            scenario: a.scenario,
+            out: a.out,
+            json: a.json,
+        }),
+        Cmd::Check(a) => check::run(&a.files),
+        Cmd::Bench(a) => bench::run(a.json, a.duration, a.scenario.as_deref()),
+    }
+}
+
+fn main() {
+    let cli = match Cli::try_parse() {
+        Ok(c) => c,
+        Err(e) => e.exit(), // --help/--version: 0; usage errors: 2
+    };
+    if let Err(e) = run(cli) {
+        eprintln!("error: {e}");
+        std::process::exit(e.exit_code());
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::CommandFactory;
+
+    #[test]
+    fn cli_definition_is_valid_and_every_flag_documented() {
+        Cli::command().debug_assert();
+        for sub in Cli::command().get_subcommands() {
+            for arg in sub.get_arguments() {
+                assert!(
+                    arg.get_help().is_some(),
+                    "{} --{} has no help",
+                    sub.get_name(),
+                    arg.get_id()
+                );
+            }
+        }
+    }
+}

@@ -1,0 +1,21 @@
+//! The `cpg-walk` scenario layer: SCONE scenarios, measures, the simulation objective,
+//! MCAP logs, and the commands of the `cpg-walk` binary.
+//!
+//! - [`scenario`]: `.scone` files → config structs (serde over the ZML tree).
+//! - [`measures`]: SCONE measures as accumulators over one [`measures::StepInput`] per step.
+//! - [`parfile`]: SCONE `.par` files.
+//! - [`log`]: MCAP logs (JSON + jsonschema, zstd) that open in Foxglove.
+//! - [`objective`]: the simulation objective (model + state + controller + measures).
+//! - [`optimize`], [`replay`], [`check`], [`bench`]: the commands.
+//! - [`error`]: errors with exit codes (1 runtime, 2 bad input, 130 interrupted).
+
+pub mod bench;
+pub mod check;
+pub mod error;
+pub mod log;
+pub mod measures;
+pub mod objective;
+pub mod optimize;
+pub mod parfile;
+pub mod replay;
+pub mod scenario;
