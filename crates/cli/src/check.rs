@@ -80,22 +80,7 @@ pub fn check_file(path: &Path) -> Result<String, CliError> {
                 ));
             }
             if keys.iter().any(|k| k.ends_with("Measure")) {
-                let mm = measures::MeasureModel {
-                    total_mass: model.total_mass(),
-                    gravity: model.gravity(),
-                    dof_names: model.dof_names(),
-                    dof_rotational: model.dofs.iter().map(|d| d.is_rotation()).collect(),
-                    muscles: model
-                        .muscles
-                        .iter()
-                        .map(|m| measures::MuscleInfo {
-                            name: m.name.clone(),
-                            max_isometric_force: m.max_isometric_force,
-                            optimal_fiber_length: m.optimal_fiber_length,
-                        })
-                        .collect(),
-                    max_duration: 10.0,
-                };
+                let mm = measures::MeasureModel::from_plant(&model, 10.0);
                 let q = vec![0.0; mm.dof_names.len()];
                 let ms = vec![MuscleSample::default(); mm.muscles.len()];
                 let inp = StepInput {

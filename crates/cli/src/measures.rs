@@ -25,8 +25,8 @@ pub struct MeasureModel {
     pub dof_names: Vec<String>,
     /// Whether each DOF is rotational (rad) rather than translational (m).
     pub dof_rotational: Vec<bool>,
-    /// Per muscle: maximal isometric force [N] and optimal fiber length [m].
-    pub muscles: Vec<MuscleInfo>,
+    /// Per muscle: its parameters (maximal isometric force, optimal fiber length, …).
+    pub muscles: Vec<muscle::MuscleParams>,
     /// Simulation time limit [s].
     pub max_duration: f64,
 }
@@ -38,31 +38,22 @@ impl MeasureModel {
     }
 }
 
-#[derive(Clone, Debug)]
-pub struct MuscleInfo {
-    pub name: String,
-    /// [N]
-    pub max_isometric_force: f64,
-    /// [m]
-    pub optimal_fiber_length: f64,
+impl MeasureModel {
+    /// The measure view of a plant model, for runs of at most `max_duration` [s].
+    pub fn from_plant(model: &plant::Model, max_duration: f64) -> Self {
+        MeasureModel {
+            total_mass: model.total_mass(),
+            gravity: model.gravity(),
+            dof_names: model.dof_names(),
+            dof_rotational: model.dofs.iter().map(|d| d.is_rotation()).collect(),
+            muscles: model.muscles.clone(),
+            max_duration,
+        }
+    }
 }
 
-/// One muscle's state after a control step.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct MuscleSample {
-    /// Clamped excitation [-].
-    pub excitation: f64,
-    /// Activation [-].
-    pub activation: f64,
-    /// Fiber length / optimal fiber length [-].
-    pub fiber_length_norm: f64,
-    /// Fiber velocity [m/s], lengthening positive.
-    pub fiber_velocity: f64,
-    /// MTU (tendon) force [N].
-    pub force: f64,
-    /// Active fiber force along the fiber [N].
-    pub active_fiber_force: f64,
-}
+/// One muscle's state after a control step: the muscle crate's own output.
+pub use muscle::MuscleOutput as MuscleSample;
 
 /// Everything a measure reads after one control step. Legs: 0 = right, 1 = left.
 #[derive(Clone, Copy, Debug)]
@@ -510,9 +501,8 @@ struct Effort {
     cot: bool,
     average_per_muscle: bool,
     min_distance: f64,
-    slow_twitch: f64,
-    /// Muscle masses [kg] (Wang2012) or volume weights (activation types).
-    mass: Vec<f64>,
+    /// Per-muscle Wang 2012 mass and fiber ratio.
+    wang: Vec<muscle::Wang2012Muscle>,
     weights: Option<Vec<f64>>,
     total_mass: f64,
     init_com_x: f64,
@@ -520,45 +510,14 @@ struct Effort {
     stat: Stat,
 }
 
-/// Wang 2012 metabolic rate of one muscle [W] (§3.3), slow-twitch ratio `r`.
-pub fn wang2012_muscle(mass: f64, r: f64, m: &MuscleSample) -> f64 {
-    use std::f64::consts::FRAC_PI_2;
-    let u = m.excitation;
-    let a = m.activation;
-    let l = m.fiber_length_norm;
-    let act = mass
-        * (40.0 * r * (FRAC_PI_2 * u).sin() + 133.0 * (1.0 - r) * (1.0 - (FRAC_PI_2 * u).cos()));
-    let g = if l < 0.5 {
-        0.5
-    } else if l < 1.0 {
-        l
-    } else if l < 1.5 {
-        -2.0 * l + 3.0
-    } else {
-        0.0
-    };
-    let maint = mass
-        * g
-        * (74.0 * r * (FRAC_PI_2 * a).sin() + 111.0 * (1.0 - r) * (1.0 - (FRAC_PI_2 * a).cos()));
-    let short = (0.25 * m.force * -m.fiber_velocity).max(0.0);
-    let work = (m.active_fiber_force * -m.fiber_velocity).max(0.0);
-    act + maint + short + work
-}
-
 impl Effort {
     fn rate(&self, inp: &StepInput) -> f64 {
         let n = inp.muscles.len().max(1) as f64;
         let v = match self.ty {
             EffortType::Wang2012 => {
-                1.51 * self.total_mass
-                    + inp
-                        .muscles
-                        .iter()
-                        .zip(&self.mass)
-                        .map(|(m, &mm)| wang2012_muscle(mm, self.slow_twitch, m))
-                        .sum::<f64>()
+                muscle::wang2012_model_rate(self.total_mass, &self.wang, inp.muscles)
             }
-            EffortType::TotalForce => inp.muscles.iter().map(|m| m.force).sum(),
+            EffortType::TotalForce => inp.muscles.iter().map(|m| m.tendon_force).sum(),
             EffortType::Constant => 1.0,
             EffortType::MuscleActivation
             | EffortType::SquaredMuscleActivation
@@ -777,8 +736,16 @@ fn build_sided(
             };
             let sigma = e.specific_tension.unwrap_or(0.25e6);
             let rho = e.muscle_density.unwrap_or(1059.7);
-            let mass: Vec<f64> =
-                model.muscles.iter().map(|m| m.max_isometric_force / sigma * rho * m.optimal_fiber_length).collect();
+            let ratios = muscle::FiberRatios {
+                default: e.default_muscle_slow_twitch_ratio.unwrap_or(0.5),
+                ..Default::default()
+            };
+            let wang = model
+                .muscles
+                .iter()
+                .map(|m| muscle::Wang2012Muscle::new(m, &ratios, sigma, rho))
+                .collect::<Result<Vec<_>, _>>()
+                .map_err(|msg| err(node, msg))?;
             let weights = e.use_muscle_volume_weighting.unwrap_or(false).then(|| {
                 model.muscles.iter().map(|m| m.max_isometric_force / sigma * m.optimal_fiber_length).collect()
             });
@@ -787,8 +754,7 @@ fn build_sided(
                 cot: e.use_cost_of_transport.unwrap_or(false),
                 average_per_muscle: e.use_average_per_muscle.unwrap_or(false),
                 min_distance: e.min_distance.unwrap_or(1.0),
-                slow_twitch: e.default_muscle_slow_twitch_ratio.unwrap_or(0.5),
-                mass,
+                wang,
                 weights,
                 total_mass: model.total_mass,
                 init_com_x: init.com_pos[0],
@@ -1047,16 +1013,8 @@ mod tests {
             .to_vec(),
             dof_rotational: vec![true, false, false, true, true],
             muscles: vec![
-                MuscleInfo {
-                    name: "a".into(),
-                    max_isometric_force: 2500.0,
-                    optimal_fiber_length: 0.1,
-                },
-                MuscleInfo {
-                    name: "b".into(),
-                    max_isometric_force: 1000.0,
-                    optimal_fiber_length: 0.2,
-                },
+                muscle::MuscleParams::new("a", 2500.0, 0.1, 0.2, 0.0),
+                muscle::MuscleParams::new("b", 1000.0, 0.2, 0.2, 0.0),
             ],
             max_duration: 10.0,
         }
@@ -1206,11 +1164,13 @@ mod tests {
             activation: 1.0,
             fiber_length_norm: 1.0,
             fiber_velocity: -0.1,
-            force: 1000.0,
+            tendon_force: 1000.0,
             active_fiber_force: 900.0,
+            ..Default::default()
         };
         let mass = 1.0;
-        let e = wang2012_muscle(mass, 0.5, &m);
+        let wang = |m: &MuscleSample| muscle::metabolics::wang2012_rate_with(mass, 0.5, m).total;
+        let e = wang(&m);
         let expect = (40.0 * 0.5 + 133.0 * 0.5)
             + 1.0 * (74.0 * 0.5 + 111.0 * 0.5)
             + 0.25 * 1000.0 * 0.1
@@ -1221,7 +1181,7 @@ mod tests {
             ..m
         };
         assert!(
-            wang2012_muscle(mass, 0.5, &lengthening) < e - 100.0,
+            wang(&lengthening) < e - 100.0,
             "no heat or work while lengthening"
         );
     }

@@ -11,9 +11,7 @@
 //! Parameters are created in SCONE's order: initial-state offsets, then the controller's.
 
 use crate::error::CliError;
-use crate::measures::{
-    self, EndInfo, Measure, MeasureModel, MuscleInfo, MuscleSample, StepInput, Term,
-};
+use crate::measures::{self, EndInfo, Measure, MeasureModel, StepInput, Term};
 use crate::scenario::{matches_any, Scenario};
 use optim::{ParInfo, Params, SearchPoint};
 
@@ -86,8 +84,10 @@ fn bad(e: impl std::fmt::Display) -> CliError {
 
 /// Heel-strike threshold on |GRF|/BW for the summary (SCONE GaitMeasure's load_threshold).
 const STRIKE_LOAD: f64 = 0.1;
-/// Minimum time between heel strikes [s] (SCONE GaitMeasure's min_step_duration).
-const MIN_STEP_S: f64 = 0.1;
+/// Minimum time a leg must have been unloaded before a new contact counts as a heel
+/// strike [s]. Shorter gaps are a toe scuffing the ground in early swing, not a step
+/// (a human swing lasts about 0.4 s).
+const MIN_SWING_S: f64 = 0.15;
 
 impl Objective {
     /// Loads the model and state files and registers the parameter space.
@@ -124,22 +124,7 @@ impl Objective {
             dof_names: dof_names.clone(),
             body_weight: model.body_weight(),
         };
-        let mmodel = MeasureModel {
-            total_mass: model.total_mass(),
-            gravity: model.gravity(),
-            dof_rotational: model.dofs.iter().map(|d| d.is_rotation()).collect(),
-            dof_names,
-            muscles: model
-                .muscles
-                .iter()
-                .map(|m| MuscleInfo {
-                    name: m.name.clone(),
-                    max_isometric_force: m.max_isometric_force,
-                    optimal_fiber_length: m.optimal_fiber_length,
-                })
-                .collect(),
-            max_duration: scenario.objective.max_duration,
-        };
+        let mmodel = MeasureModel::from_plant(&model, scenario.objective.max_duration);
         let dt = scenario.control_step();
         let mut obj = Objective {
             scenario,
@@ -212,8 +197,7 @@ impl Objective {
             .collect();
         plant::forward(model, &state, &mut data, &exc0, &plant::VecN::zeros(), 0.0)
             .map_err(|e| CliError::bad_input(format!("initial state: {e}")))?;
-        let ms = muscle_samples(&data);
-        let inp = step_input(&state, &data, &ms);
+        let inp = step_input(&state, &data);
         let cpg = ctrl.as_any().downcast_ref::<neuro::CpgController>();
         let periodicity = |d: f64, s: &neuro::PeriodicitySettings| {
             cpg.map_or(0.0, |c| c.periodicity(d, s).penalty)
@@ -303,7 +287,6 @@ impl Objective {
         let com_x0 = data.com_pos.x;
         let mut fell = false;
         let mut error = None;
-        let mut ms = vec![MuscleSample::default(); nm];
         let mut step = 0u64;
         loop {
             let t = step as f64 * dt;
@@ -321,8 +304,7 @@ impl Objective {
             history
                 .push(&sensors)
                 .map_err(|e| CliError::runtime(e.to_string()))?;
-            fill_muscle_samples(&data, &mut ms);
-            let inp = step_input(&state, &data, &ms);
+            let inp = step_input(&state, &data);
             let inp = StepInput { t: t1, ..inp };
             let stop = measure.update(&inp);
             wang.add(t1, &inp);
@@ -381,31 +363,8 @@ fn strip_side(s: &str) -> String {
 }
 
 /// Muscle samples for the measures from plant data.
-pub fn muscle_samples(d: &plant::Data) -> Vec<MuscleSample> {
-    let mut v = vec![MuscleSample::default(); d.muscles.len()];
-    fill_muscle_samples(d, &mut v);
-    v
-}
-
-fn fill_muscle_samples(d: &plant::Data, out: &mut [MuscleSample]) {
-    for (o, m) in out.iter_mut().zip(&d.muscles) {
-        *o = MuscleSample {
-            excitation: m.excitation,
-            activation: m.activation,
-            fiber_length_norm: m.fiber_length_norm,
-            fiber_velocity: m.fiber_velocity,
-            force: m.tendon_force,
-            active_fiber_force: m.active_fiber_force,
-        };
-    }
-}
-
 /// The measure input of the current plant state.
-pub fn step_input<'a>(
-    s: &'a plant::State,
-    d: &'a plant::Data,
-    ms: &'a [MuscleSample],
-) -> StepInput<'a> {
+pub fn step_input<'a>(s: &'a plant::State, d: &'a plant::Data) -> StepInput<'a> {
     StepInput {
         t: s.t,
         com_pos: [d.com_pos.x, d.com_pos.y],
@@ -418,7 +377,7 @@ pub fn step_input<'a>(
         dof_pos: s.q.as_slice(),
         dof_vel: s.qd.as_slice(),
         limit_torque: d.limit_torque.as_slice(),
-        muscles: ms,
+        muscles: &d.muscles,
     }
 }
 
@@ -453,9 +412,10 @@ pub fn fill_sensors(
     out.torso_angular_velocity = s.qd[tilt];
 }
 
-/// Wang2012 energy over the whole run, for the summary's cost of transport.
+/// Wang2012 energy over the whole run, for the summary's cost of transport
+/// (SCONE's defaults: σ = 0.25 MPa, ρ = 1059.7 kg/m³, slow-twitch ratio 0.5).
 struct WangTotal {
-    mass: Vec<f64>,
+    muscles: Vec<muscle::Wang2012Muscle>,
     total_mass: f64,
     energy: f64,
     prev: Option<(f64, f64)>,
@@ -463,25 +423,28 @@ struct WangTotal {
 
 impl WangTotal {
     fn new(m: &MeasureModel) -> Self {
+        let ratios = muscle::FiberRatios::default();
         WangTotal {
-            mass: m
+            muscles: m
                 .muscles
                 .iter()
-                .map(|x| x.max_isometric_force / 0.25e6 * 1059.7 * x.optimal_fiber_length)
-                .collect(),
+                .map(|p| {
+                    muscle::Wang2012Muscle::new(
+                        p,
+                        &ratios,
+                        muscle::metabolics::SPECIFIC_TENSION,
+                        muscle::metabolics::MUSCLE_DENSITY,
+                    )
+                })
+                .collect::<Result<_, _>>()
+                .expect("validated model muscles and SCONE's default constants"),
             total_mass: m.total_mass,
             energy: 0.0,
             prev: None,
         }
     }
     fn add(&mut self, t: f64, inp: &StepInput) {
-        let r = 1.51 * self.total_mass
-            + inp
-                .muscles
-                .iter()
-                .zip(&self.mass)
-                .map(|(m, &mm)| measures::wang2012_muscle(mm, 0.5, m))
-                .sum::<f64>();
+        let r = muscle::wang2012_model_rate(self.total_mass, &self.muscles, inp.muscles);
         if let Some((tp, rp)) = self.prev {
             self.energy += (t - tp) * 0.5 * (r + rp);
         }
@@ -500,6 +463,8 @@ impl WangTotal {
 /// Heel strikes: a leg's load rising through [`STRIKE_LOAD`].
 struct Strikes {
     loaded: [bool; 2],
+    /// When each leg's load last fell below the threshold [s].
+    unloaded_since: [f64; 2],
     /// (t, leg, foot x).
     list: Vec<(f64, usize, f64)>,
 }
@@ -508,6 +473,7 @@ impl Strikes {
     fn new(d: &plant::Data, bw: f64) -> Self {
         Strikes {
             loaded: [0, 1].map(|i| d.grf[i].norm() / bw >= STRIKE_LOAD),
+            unloaded_since: [f64::NEG_INFINITY; 2],
             list: Vec::new(),
         }
     }
@@ -515,12 +481,14 @@ impl Strikes {
         let mut hs = [false; 2];
         for (leg, h) in hs.iter_mut().enumerate() {
             let l = d.grf[leg].norm() / bw >= STRIKE_LOAD;
-            // A rise of the load counts after MIN_STEP_S since the last strike (SCONE
-            // GaitMeasure's min_step_duration), so contact chatter is not a step.
-            let since = self.list.last().map_or(f64::INFINITY, |s| t - s.0);
-            if l && !self.loaded[leg] && since > MIN_STEP_S {
+            // A rise of the load counts once the leg has swung for MIN_SWING_S, so a toe
+            // scuff or contact chatter is not a step.
+            if l && !self.loaded[leg] && t - self.unloaded_since[leg] >= MIN_SWING_S {
                 self.list.push((t, leg, d.foot_pos[leg].x));
                 *h = true;
+            }
+            if !l && self.loaded[leg] {
+                self.unloaded_since[leg] = t;
             }
             self.loaded[leg] = l;
         }
