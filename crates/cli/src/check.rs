@@ -8,7 +8,7 @@
 use crate::error::CliError;
 use crate::measures::{self, MuscleSample, StepInput};
 use crate::objective::Objective;
-use crate::parfile;
+use crate::optimize;
 use crate::scenario::Scenario;
 use std::path::{Path, PathBuf};
 
@@ -49,8 +49,8 @@ pub fn check_file(path: &Path) -> Result<String, CliError> {
             ))
         }
         "par" => {
-            let l = parfile::read(path)?;
-            Ok(format!("parameters: {}", l.len()))
+            let par = optimize::read_par(path)?;
+            Ok(format!("parameters: {}", par.entries.len()))
         }
         "scone" | "zml" => {
             let root = zml::parse_file(path).map_err(bad)?;

@@ -3,7 +3,6 @@
 //!
 //! - [`scenario`]: `.scone` files → config structs (serde over the ZML tree).
 //! - [`measures`]: SCONE measures as accumulators over one [`measures::StepInput`] per step.
-//! - [`parfile`]: SCONE `.par` files.
 //! - [`log`]: MCAP logs (JSON + jsonschema, zstd) that open in Foxglove.
 //! - [`objective`]: the simulation objective (model + state + controller + measures).
 //! - [`optimize`], [`replay`], [`check`], [`bench`]: the commands.
@@ -16,6 +15,5 @@ pub mod log;
 pub mod measures;
 pub mod objective;
 pub mod optimize;
-pub mod parfile;
 pub mod replay;
 pub mod scenario;

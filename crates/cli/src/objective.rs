@@ -93,7 +93,10 @@ impl Objective {
     /// Loads the model and state files and registers the parameter space.
     pub fn new(scenario: Scenario) -> Result<Objective, CliError> {
         let mpath = scenario.model_path();
-        let model = plant::Model::from_file(&mpath).map_err(bad)?;
+        let mut model = plant::Model::from_file(&mpath).map_err(bad)?;
+        model
+            .apply_hfd_config(&scenario.objective.engine)
+            .map_err(bad)?;
         let dof_names = model.dof_names();
         let muscle_names = model.muscle_names();
         let base_state = match &scenario.objective.model.state_init_file {

@@ -10,9 +10,8 @@
 use crate::error::{io, CliError};
 use crate::log::{self, McapLog};
 use crate::objective::Objective;
-use crate::parfile::{self, ParLine};
-use crate::scenario::{InitConfig, Scenario};
-use optim::{Cma, CmaSettings, ParInfo, StopSettings};
+use crate::scenario::Scenario;
+use optim::{Cma, CmaSettings, ParFile, ParInit, StopSettings};
 use rayon::prelude::*;
 use serde_json::json;
 use std::io::IsTerminal;
@@ -114,38 +113,15 @@ fn write_config(scn: &Scenario, out: &Path) -> Result<(), CliError> {
     std::fs::write(&p, text).map_err(|e| io(&p, e))
 }
 
-/// Applies SCONE `init` blocks (or `--init PAR`) to the parameter means and stds (§4.1).
-pub fn apply_init(infos: &mut [ParInfo], init: &InitConfig, lines: &[ParLine]) {
-    for l in lines {
-        if let Some(inc) = &init.include {
-            if !crate::scenario::matches_any(inc, &l.name) {
-                continue;
-            }
-        }
-        if let Some(exc) = &init.exclude {
-            if crate::scenario::matches_any(exc, &l.name) {
-                continue;
-            }
-        }
-        let Some(p) = infos.iter_mut().find(|p| p.name == l.name) else {
-            continue;
-        };
-        let base = if init.use_best_as_mean {
-            l.value
-        } else {
-            l.mean
-        };
-        let mean = (init.value_offset + init.value_factor * base).clamp(p.min, p.max);
-        p.mean = mean;
-        if init.locked || l.std == 0.0 {
-            p.mean = l.value.clamp(p.min, p.max);
-            p.std = 0.0;
-        } else if init.use_std {
-            p.std = init.std_offset + init.std_factor * l.std;
-        } else if init.std_factor != 1.0 {
-            p.std = init.std_offset + init.std_factor * mean.abs();
-        }
-    }
+/// A `.par` error (malformed file, unreadable file, unusable import) as bad input (exit 2);
+/// the message names the file and line.
+pub fn par_err(e: optim::Error) -> CliError {
+    CliError::bad_input(e.to_string())
+}
+
+/// Reads a `.par` file (SCONE's `name value mean std` lines, §5.2).
+pub fn read_par(path: &Path) -> Result<ParFile, CliError> {
+    ParFile::read(path).map_err(par_err)
 }
 
 fn gen_par_name(generation: u64, fitness: f64) -> String {
@@ -241,48 +217,30 @@ pub fn run(o: &Options) -> Result<(), CliError> {
         }
         std::fs::create_dir_all(&out).map_err(|e| io(&out, e))?;
         let mut infos = objective.space.clone();
-        let inits: Vec<(InitConfig, PathBuf)> = match &o.init {
-            Some(p) => vec![(
-                InitConfig {
-                    file: p.display().to_string(),
-                    std_factor: 1.0,
-                    std_offset: 0.0,
-                    use_std: true,
-                    value_factor: 1.0,
-                    value_offset: 0.0,
-                    use_best_as_mean: false,
-                    locked: false,
-                    include: None,
-                    exclude: None,
-                },
-                p.clone(),
-            )],
+        // SCONE `init` blocks (or `--init PAR`) seed the parameter means and stds (§4.1).
+        let inits: Vec<(ParInit, PathBuf)> = match &o.init {
+            Some(p) => vec![(ParInit::default(), p.clone())],
             None => {
-                let mut v: Vec<(InitConfig, PathBuf)> = scn
+                let mut v: Vec<(ParInit, PathBuf)> = scn
                     .optimizer
                     .init
                     .iter()
-                    .map(|i| (i.clone(), scn.resolve(&i.file)))
+                    .map(|i| (i.par_init(), scn.resolve(&i.file)))
                     .collect();
                 if let (Some(f), true) = (
                     &scn.optimizer.init_file,
                     scn.optimizer.use_init_file.unwrap_or(true),
                 ) {
                     v.push((
-                        InitConfig {
-                            file: f.clone(),
+                        ParInit {
                             std_factor: scn.optimizer.init_file_std_factor.unwrap_or(1.0),
                             std_offset: scn.optimizer.init_file_std_offset.unwrap_or(0.0),
                             use_std: scn.optimizer.use_init_file_std.unwrap_or(true),
-                            value_factor: 1.0,
-                            value_offset: 0.0,
                             use_best_as_mean: scn
                                 .optimizer
                                 .use_init_file_best_as_mean
                                 .unwrap_or(false),
-                            locked: false,
-                            include: None,
-                            exclude: None,
+                            ..ParInit::default()
                         },
                         scn.resolve(f),
                     ));
@@ -291,8 +249,9 @@ pub fn run(o: &Options) -> Result<(), CliError> {
             }
         };
         for (init, path) in &inits {
-            let lines = parfile::read(path)?;
-            apply_init(&mut infos, init, &lines);
+            let par = read_par(path)?;
+            optim::apply_par(&mut infos, &par, init)
+                .map_err(|e| CliError::bad_input(format!("{}: {}", path.display(), par_err(e))))?;
         }
         write_config(&scn, &out)?;
         let mut stop = StopSettings::scone();
@@ -472,19 +431,10 @@ pub fn run(o: &Options) -> Result<(), CliError> {
         let t_ns = g * 1_000_000_000;
         let improved = run_info.best_fitness.is_none_or(|b| best.fitness < b);
         if improved {
-            let lines: Vec<ParLine> = names
-                .iter()
-                .enumerate()
-                .map(|(i, n)| ParLine {
-                    name: n.clone(),
-                    value: best.point[i],
-                    mean: rep.mean[i],
-                    std: rep.std[i],
-                })
-                .collect();
             let fname = gen_par_name(g, best.fitness);
-            let p = out.join(&fname);
-            std::fs::write(&p, parfile::to_text(&lines)).map_err(|e| io(&p, e))?;
+            ParFile::from_columns(cma.infos(), &best.point, &rep.mean, &rep.std)
+                .and_then(|par| par.write(out.join(&fname)))
+                .map_err(|e| CliError::runtime(e.to_string()))?;
             run_info.best_fitness = Some(best.fitness);
             run_info.best_file = Some(fname);
         }
@@ -688,6 +638,8 @@ pub fn best_par(dir: &Path) -> Result<PathBuf, CliError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::scenario::InitConfig;
+    use optim::ParInfo;
 
     fn info(name: &str, mean: f64, std: f64) -> ParInfo {
         ParInfo {
@@ -701,26 +653,7 @@ mod tests {
 
     #[test]
     fn init_import_follows_scone() {
-        let lines = vec![
-            ParLine {
-                name: "a".into(),
-                value: 1.0,
-                mean: 2.0,
-                std: 0.5,
-            },
-            ParLine {
-                name: "b".into(),
-                value: 3.0,
-                mean: 4.0,
-                std: 0.0,
-            },
-            ParLine {
-                name: "unknown".into(),
-                value: 3.0,
-                mean: 4.0,
-                std: 1.0,
-            },
-        ];
+        let par = ParFile::parse("a 1 2 0.5\nb 3 4 0\nunknown 3 4 1\n", "x.par").unwrap();
         let mut infos = vec![
             info("a", 0.0, 0.1),
             info("b", 0.0, 0.1),
@@ -738,7 +671,8 @@ mod tests {
             include: None,
             exclude: None,
         };
-        apply_init(&mut infos, &init, &lines);
+        let applied = optim::apply_par(&mut infos, &par, &init.par_init()).unwrap();
+        assert_eq!(applied.unknown, vec!["unknown"]);
         assert_eq!((infos[0].mean, infos[0].std), (1.0, 1.0));
         assert_eq!(
             (infos[1].mean, infos[1].std),
@@ -749,8 +683,52 @@ mod tests {
         init.use_best_as_mean = false;
         init.exclude = Some("a".into());
         let mut infos2 = vec![info("a", 0.0, 0.1)];
-        apply_init(&mut infos2, &init, &lines);
+        optim::apply_par(&mut infos2, &par, &init.par_init()).unwrap();
         assert_eq!(infos2[0].mean, 0.0);
+        init.exclude = None;
+        init.include = Some("".into());
+        optim::apply_par(&mut infos2, &par, &init.par_init()).unwrap();
+        assert_eq!(infos2[0].mean, 0.0, "an empty include list imports nothing");
+        init.include = Some("x;a".into());
+        optim::apply_par(&mut infos2, &par, &init.par_init()).unwrap();
+        assert_eq!((infos2[0].mean, infos2[0].std), (2.0, 1.0));
+    }
+
+    #[test]
+    fn written_par_has_8_digits_and_reads_back() {
+        let infos = vec![info("a.KL", 0.0, 0.1), info("pelvis_tilt.offset", 0.0, 0.1)];
+        let par = ParFile::from_columns(
+            &infos,
+            &[1.234567891234, -0.023923001],
+            &[1.2, -0.02207726],
+            &[0.1, 0.0010869563],
+        )
+        .unwrap();
+        let back = ParFile::parse(&par.to_text(), "x.par").unwrap();
+        assert_eq!(back.entries[0].value, 1.2345679);
+        assert_eq!(back.entries[1], par.entries[1]);
+        let big = ParFile::from_columns(&infos[..1], &[123456789.0], &[0.0], &[0.0]).unwrap();
+        let back = ParFile::parse(&big.to_text(), "x.par").unwrap();
+        assert_eq!(back.entries[0].value, 123456790.0);
+    }
+
+    #[test]
+    fn bundled_par_parses_and_errors_name_line() {
+        let p =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/init/H0918GaitRS2Hfd4.par");
+        assert_eq!(read_par(&p).unwrap().entries.len(), 53);
+        let parse = |t: &str| ParFile::parse(t, "y.par").map_err(par_err);
+        let e = parse("a 1 2 3\nb 1 x 3\n").unwrap_err();
+        assert!(
+            e.to_string().contains("y.par:2") && e.to_string().contains("mean"),
+            "{e}"
+        );
+        assert_eq!(e.exit_code(), 2);
+        assert_eq!(parse("a 1 2\n").unwrap_err().exit_code(), 2);
+        assert_eq!(parse("a nan 2 3\n").unwrap_err().exit_code(), 2);
+        let e = read_par(Path::new("no/such.par")).unwrap_err();
+        assert!(e.to_string().contains("no/such.par"), "{e}");
+        assert_eq!(e.exit_code(), 2);
     }
 
     #[test]

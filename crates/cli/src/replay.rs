@@ -16,7 +16,6 @@ use crate::error::CliError;
 use crate::log::{self, FieldsChannel, McapLog};
 use crate::objective::{Evaluation, Frame, Objective, Observer};
 use crate::optimize;
-use crate::parfile;
 use crate::scenario::Scenario;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
@@ -355,16 +354,14 @@ fn locate(o: &Options) -> Result<(PathBuf, PathBuf), CliError> {
 /// The values of `obj`'s space with a `.par`'s value column applied (unknown names are
 /// reported and skipped, missing ones keep the scenario mean, as in SCONE §5.2).
 pub fn point_from_par(obj: &Objective, par: &Path) -> Result<(Vec<f64>, Vec<String>), CliError> {
-    let lines = parfile::read(par)?;
-    let mut v = obj.means();
-    let mut unknown = Vec::new();
-    for l in &lines {
-        match obj.space.iter().position(|p| p.name == l.name) {
-            Some(i) => v[i] = l.value,
-            None => unknown.push(l.name.clone()),
-        }
-    }
-    Ok((v, unknown))
+    let par = optimize::read_par(par)?;
+    let unknown = par
+        .entries
+        .iter()
+        .filter(|e| !obj.space.iter().any(|p| p.name == e.name))
+        .map(|e| e.name.clone())
+        .collect();
+    Ok((par.values_for(&obj.space), unknown))
 }
 
 /// The replay result as the JSON object scripts read.

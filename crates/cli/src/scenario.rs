@@ -136,20 +136,27 @@ pub struct ModelConfig {
     pub signature_prefix: Option<String>,
 }
 
-/// Model keys that only mean something to Hyfydy/OpenSim; warned about once and ignored.
-pub const ENGINE_ONLY_MODEL_KEYS: &[&str] = &[
+/// Hyfydy model keys that set our engine too: passed to `plant::Model::apply_hfd_config`
+/// (activation dynamics, muscle force model, friction law, activation rates).
+pub const ENGINE_MAPPED_MODEL_KEYS: &[&str] = &[
     "use_opensim_activation_dynamics",
-    "zero_velocity_equilibration",
-    "initialize_activations_from_controller",
     "composite_force",
-    "error_control_integrator_pse",
-    "error_control_integrator_psem",
-    "planar_joint_force_pnld",
     "muscle_force_m2012fast",
     "muscle_force_gh2010",
     "contact_force_hunt_crossley",
-    "simple_collision_detection",
+    "contact_force_hunt_crossley_sb",
     "muscle_activation",
+];
+
+/// Model keys that only mean something to Hyfydy/OpenSim; warned about once and ignored.
+/// (`zero_velocity_equilibration`: our fiber equilibration always assumes zero velocity.)
+pub const ENGINE_ONLY_MODEL_KEYS: &[&str] = &[
+    "zero_velocity_equilibration",
+    "initialize_activations_from_controller",
+    "error_control_integrator_pse",
+    "error_control_integrator_psem",
+    "planar_joint_force_pnld",
+    "simple_collision_detection",
     "integration_accuracy",
     "integration_method",
     "enable_external_forces",
@@ -166,6 +173,9 @@ pub struct ObjectiveConfig {
     pub max_duration: f64,
     pub model_key: String,
     pub model: ModelConfig,
+    /// The model block's Hyfydy engine settings ([`ENGINE_MAPPED_MODEL_KEYS`]), applied to
+    /// the loaded model with `plant::Model::apply_hfd_config`.
+    pub engine: Node,
     /// The controller block, passed unchanged to `neuro`.
     pub controller: Node,
     /// The measure block.
@@ -397,9 +407,10 @@ fn parse_objective(node: &Node, warnings: &mut Vec<String>) -> Result<ObjectiveC
         }
     }
     let model: ModelConfig = zml::from_node(&without(&model_node, |k| {
-        ENGINE_ONLY_MODEL_KEYS.contains(&k)
+        ENGINE_ONLY_MODEL_KEYS.contains(&k) || ENGINE_MAPPED_MODEL_KEYS.contains(&k)
     }))
     .map_err(bad)?;
+    let engine = without(&model_node, |k| !ENGINE_MAPPED_MODEL_KEYS.contains(&k));
     if let Some(h) = model.fixed_control_step_size {
         if h <= 0.0 {
             return Err(bad(model_node
@@ -412,45 +423,51 @@ fn parse_objective(node: &Node, warnings: &mut Vec<String>) -> Result<ObjectiveC
         max_duration,
         model_key: model_node.key.clone(),
         model,
+        engine,
         controller,
         measure,
         loc: node.loc.clone(),
     })
 }
 
-/// SCONE wildcard match (`*` any run, `?` one char) against any `;`-separated pattern.
-pub fn matches_any(patterns: &str, name: &str) -> bool {
-    patterns
-        .split(';')
+/// The patterns of a `;`-separated wildcard list (blanks dropped).
+pub fn patterns(list: &str) -> Vec<String> {
+    list.split(';')
         .map(str::trim)
         .filter(|p| !p.is_empty())
-        .any(|p| wildcard(p, name))
+        .map(String::from)
+        .collect()
 }
 
-fn wildcard(p: &str, s: &str) -> bool {
-    let p: Vec<char> = p.chars().collect();
-    let s: Vec<char> = s.chars().collect();
-    let (mut pi, mut si, mut star, mut mark) = (0usize, 0usize, None::<usize>, 0usize);
-    while si < s.len() {
-        if pi < p.len() && (p[pi] == '?' || p[pi] == s[si]) {
-            pi += 1;
-            si += 1;
-        } else if pi < p.len() && p[pi] == '*' {
-            star = Some(pi);
-            mark = si;
-            pi += 1;
-        } else if let Some(st) = star {
-            pi = st + 1;
-            mark += 1;
-            si = mark;
-        } else {
-            return false;
+/// SCONE wildcard match (`*` any run, `?` one char) against any `;`-separated pattern.
+pub fn matches_any(patterns: &str, name: &str) -> bool {
+    self::patterns(patterns)
+        .iter()
+        .any(|p| optim::matches_pattern(p, name))
+}
+
+impl InitConfig {
+    /// The import settings for [`optim::apply_par`].
+    pub fn par_init(&self) -> optim::ParInit {
+        let mut exclude = self.exclude.as_deref().map(patterns).unwrap_or_default();
+        let include = self.include.as_deref().map(patterns).unwrap_or_default();
+        if self.include.is_some() && include.is_empty() {
+            // An include list without patterns matches no name (optim reads an empty
+            // `include` as "all names").
+            exclude = vec!["*".into()];
+        }
+        optim::ParInit {
+            use_best_as_mean: self.use_best_as_mean,
+            use_std: self.use_std,
+            std_factor: self.std_factor,
+            std_offset: self.std_offset,
+            value_factor: self.value_factor,
+            value_offset: self.value_offset,
+            locked: self.locked,
+            include,
+            exclude,
         }
     }
-    while pi < p.len() && p[pi] == '*' {
-        pi += 1;
-    }
-    pi == p.len()
 }
 
 #[cfg(test)]
@@ -468,25 +485,88 @@ mod tests {
         assert!(!matches_any("*_tx;*_ty;*_u", "hip_flexion_r"));
         assert!(matches_any("*", "x"));
         assert!(matches_any("h?p*", "hip_r"));
+        assert!(!matches_any("", "x"));
+        assert!(!matches_any(" ; ", "x"));
+    }
+
+    #[test]
+    fn init_config_to_par_init() {
+        let mut c = InitConfig {
+            file: "x.par".into(),
+            std_factor: 2.0,
+            std_offset: 0.5,
+            use_std: false,
+            value_factor: 3.0,
+            value_offset: 4.0,
+            use_best_as_mean: true,
+            locked: true,
+            include: Some("a*; b".into()),
+            exclude: None,
+        };
+        let i = c.par_init();
+        assert_eq!(
+            (
+                i.std_factor,
+                i.std_offset,
+                i.use_std,
+                i.value_factor,
+                i.value_offset
+            ),
+            (2.0, 0.5, false, 3.0, 4.0)
+        );
+        assert!(i.use_best_as_mean && i.locked);
+        assert_eq!(i.include, vec!["a*", "b"]);
+        assert!(i.exclude.is_empty());
+        c.include = Some(";".into());
+        c.exclude = Some("q".into());
+        let i = c.par_init();
+        assert!(i.include.is_empty());
+        assert_eq!(
+            i.exclude,
+            vec!["*"],
+            "an empty include list imports nothing"
+        );
     }
 
     #[test]
     fn examples3_scenario_parses_with_warnings() {
-        let p = Path::new("/work/shared/scone/examples3/Gait2D - H0918 - Hyfydy.scone");
+        let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../../../shared/scone/examples3/Gait2D - H0918 - Hyfydy.scone");
         if !p.exists() {
-            return; // the shared reference folder is not part of every checkout
+            println!(
+                "skipped: {} is absent (../shared is not part of a fresh clone)",
+                p.display()
+            );
+            return;
         }
-        let s = Scenario::load(p).unwrap();
+        let s = Scenario::load(&p).unwrap();
         assert_eq!(s.objective.max_duration, 20.0);
         assert_eq!(s.objective.model.initial_load, Some(1.0));
         assert_eq!(s.control_step(), 0.005);
         assert_eq!(s.optimizer.init.len(), 1);
         assert_eq!(s.optimizer.init[0].std_factor, 2.0);
         assert!(s.optimizer.init[0].use_best_as_mean);
-        assert_eq!(s.warnings.len(), 2, "{:?}", s.warnings);
+        // `zero_velocity_equilibration` warns; `use_opensim_activation_dynamics` is mapped.
+        assert_eq!(s.warnings.len(), 1, "{:?}", s.warnings);
+        assert!(s.warnings[0].contains("zero_velocity_equilibration"));
+        assert!(s
+            .objective
+            .engine
+            .get("use_opensim_activation_dynamics")
+            .is_some());
         assert_eq!(s.objective.measure.key, "CompositeMeasure");
         assert_eq!(s.objective.controller.key, "GaitStateController");
         assert_eq!(s.seed(), 123);
+    }
+
+    #[test]
+    fn hyfydy_keys_set_the_engine() {
+        // The bundled copy of SCONE's scenario asks for OpenSim activation dynamics.
+        let s = Scenario::load(&models_dir().join("rs2-h0918v3.scone")).unwrap();
+        let mut m = plant::Model::from_file(s.model_path()).unwrap();
+        assert_eq!(m.muscle_config.activation, muscle::ActivationModel::Hyfydy);
+        m.apply_hfd_config(&s.objective.engine).unwrap();
+        assert_eq!(m.muscle_config.activation, muscle::ActivationModel::OpenSim);
     }
 
     #[test]
