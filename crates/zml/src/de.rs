@@ -32,7 +32,9 @@ struct ManyDe<'a>(Vec<&'a Node>);
 impl<'a> NodeDe<'a> {
     fn parse<T: std::str::FromStr>(&self, what: &str) -> Result<T> {
         let t = self.0.text()?;
-        t.trim().parse::<T>().map_err(|_| self.0.error(format!("`{t}` is not {what}")))
+        t.trim()
+            .parse::<T>()
+            .map_err(|_| self.0.error(format!("`{t}` is not {what}")))
     }
 }
 
@@ -102,40 +104,61 @@ impl<'de, 'a> de::Deserializer<'de> for NodeDe<'a> {
     fn deserialize_unit_struct<V: Visitor<'de>>(self, _: &'static str, v: V) -> Result<V::Value> {
         v.visit_unit()
     }
-    fn deserialize_newtype_struct<V: Visitor<'de>>(self, _: &'static str, v: V) -> Result<V::Value> {
+    fn deserialize_newtype_struct<V: Visitor<'de>>(
+        self,
+        _: &'static str,
+        v: V,
+    ) -> Result<V::Value> {
         v.visit_newtype_struct(self)
     }
 
     fn deserialize_seq<V: Visitor<'de>>(self, v: V) -> Result<V::Value> {
         let n = self.0;
         if n.is_array {
-            return v.visit_seq(Seq { items: n.children.iter().collect(), i: 0 });
+            return v.visit_seq(Seq {
+                items: n.children.iter().collect(),
+                i: 0,
+            });
         }
         if n.children.is_empty() {
             if let Some(t) = &n.value {
                 // `states = "EarlyStance LateStance"`: whitespace-separated items.
                 let words: Vec<Node> = t
                     .split_whitespace()
-                    .map(|w| Node { key: n.key.clone(), value: Some(w.to_string()), ..n.clone() })
+                    .map(|w| Node {
+                        key: n.key.clone(),
+                        value: Some(w.to_string()),
+                        ..n.clone()
+                    })
                     .collect();
                 let items: Vec<&Node> = words.iter().collect();
                 return v.visit_seq(Seq { items, i: 0 });
             }
         }
-        v.visit_seq(Seq { items: vec![n], i: 0 })
+        v.visit_seq(Seq {
+            items: vec![n],
+            i: 0,
+        })
     }
 
     fn deserialize_tuple<V: Visitor<'de>>(self, _: usize, v: V) -> Result<V::Value> {
         self.deserialize_seq(v)
     }
-    fn deserialize_tuple_struct<V: Visitor<'de>>(self, _: &'static str, _: usize, v: V) -> Result<V::Value> {
+    fn deserialize_tuple_struct<V: Visitor<'de>>(
+        self,
+        _: &'static str,
+        _: usize,
+        v: V,
+    ) -> Result<V::Value> {
         self.deserialize_seq(v)
     }
 
     fn deserialize_map<V: Visitor<'de>>(self, v: V) -> Result<V::Value> {
         if let Some(t) = &self.0.value {
             if self.0.children.is_empty() {
-                return Err(self.0.error(format!("expected a block `{{ … }}`, got value `{t}`")));
+                return Err(self
+                    .0
+                    .error(format!("expected a block `{{ … }}`, got value `{t}`")));
             }
         }
         // Group children by key, keeping the order of first appearance.
@@ -149,7 +172,12 @@ impl<'de, 'a> de::Deserializer<'de> for NodeDe<'a> {
         v.visit_map(Map { groups, i: 0 })
     }
 
-    fn deserialize_struct<V: Visitor<'de>>(self, _: &'static str, _: &'static [&'static str], v: V) -> Result<V::Value> {
+    fn deserialize_struct<V: Visitor<'de>>(
+        self,
+        _: &'static str,
+        _: &'static [&'static str],
+        v: V,
+    ) -> Result<V::Value> {
         self.deserialize_map(v)
     }
 
@@ -160,7 +188,8 @@ impl<'de, 'a> de::Deserializer<'de> for NodeDe<'a> {
         v: V,
     ) -> Result<V::Value> {
         let t = self.0.text()?;
-        v.visit_enum(t.into_deserializer()).map_err(|e: Error| e.or_at(&self.0.loc, &self.0.key))
+        v.visit_enum(t.into_deserializer())
+            .map_err(|e: Error| e.or_at(&self.0.loc, &self.0.key))
     }
 
     fn deserialize_identifier<V: Visitor<'de>>(self, v: V) -> Result<V::Value> {
@@ -179,9 +208,13 @@ struct Seq<'a> {
 impl<'de, 'a> de::SeqAccess<'de> for Seq<'a> {
     type Error = Error;
     fn next_element_seed<T: DeserializeSeed<'de>>(&mut self, seed: T) -> Result<Option<T::Value>> {
-        let Some(n) = self.items.get(self.i).copied() else { return Ok(None) };
+        let Some(n) = self.items.get(self.i).copied() else {
+            return Ok(None);
+        };
         self.i += 1;
-        seed.deserialize(NodeDe(n)).map(Some).map_err(|e| e.or_at(&n.loc, &n.key))
+        seed.deserialize(NodeDe(n))
+            .map(Some)
+            .map_err(|e| e.or_at(&n.loc, &n.key))
     }
     fn size_hint(&self) -> Option<usize> {
         Some(self.items.len() - self.i)
@@ -196,18 +229,24 @@ struct Map<'a> {
 impl<'de, 'a> de::MapAccess<'de> for Map<'a> {
     type Error = Error;
     fn next_key_seed<K: DeserializeSeed<'de>>(&mut self, seed: K) -> Result<Option<K::Value>> {
-        let Some((k, nodes)) = self.groups.get(self.i) else { return Ok(None) };
+        let Some((k, nodes)) = self.groups.get(self.i) else {
+            return Ok(None);
+        };
         let first = nodes[0];
-        seed.deserialize(k.into_deserializer()).map(Some).map_err(|e: Error| e.or_at(&first.loc, k))
+        seed.deserialize(k.into_deserializer())
+            .map(Some)
+            .map_err(|e: Error| e.or_at(&first.loc, k))
     }
     fn next_value_seed<V: DeserializeSeed<'de>>(&mut self, seed: V) -> Result<V::Value> {
         let (k, nodes) = &self.groups[self.i];
         self.i += 1;
         let first = nodes[0];
         if nodes.len() == 1 {
-            seed.deserialize(NodeDe(first)).map_err(|e| e.or_at(&first.loc, k))
+            seed.deserialize(NodeDe(first))
+                .map_err(|e| e.or_at(&first.loc, k))
         } else {
-            seed.deserialize(ManyDe(nodes.clone())).map_err(|e| e.or_at(&nodes[1].loc, k))
+            seed.deserialize(ManyDe(nodes.clone()))
+                .map_err(|e| e.or_at(&nodes[1].loc, k))
         }
     }
 }
@@ -219,7 +258,10 @@ impl<'de, 'a> de::Deserializer<'de> for ManyDe<'a> {
         self.deserialize_seq(v)
     }
     fn deserialize_seq<V: Visitor<'de>>(self, v: V) -> Result<V::Value> {
-        v.visit_seq(Seq { items: self.0, i: 0 })
+        v.visit_seq(Seq {
+            items: self.0,
+            i: 0,
+        })
     }
     fn deserialize_option<V: Visitor<'de>>(self, _: V) -> Result<V::Value> {
         Err(self.0[1].error("key given more than once"))

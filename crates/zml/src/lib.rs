@@ -11,8 +11,8 @@
 //! Syntax reference: `xo/serialization/prop_node_serializer_zml.cpp` (SCONE's xo library),
 //! summarised in `docs/scone-semantics.md` §5.1.
 
-mod parse;
 pub mod de;
+mod parse;
 
 use std::fmt;
 use std::path::{Path, PathBuf};
@@ -45,10 +45,18 @@ pub struct Error {
 
 impl Error {
     pub fn new(msg: impl Into<String>) -> Self {
-        Error { loc: None, field: None, msg: msg.into() }
+        Error {
+            loc: None,
+            field: None,
+            msg: msg.into(),
+        }
     }
     pub fn at(loc: &Loc, field: Option<&str>, msg: impl Into<String>) -> Self {
-        Error { loc: Some(loc.clone()), field: field.map(str::to_string), msg: msg.into() }
+        Error {
+            loc: Some(loc.clone()),
+            field: field.map(str::to_string),
+            msg: msg.into(),
+        }
     }
     /// Adds a location and field where the error has none yet.
     pub fn or_at(mut self, loc: &Loc, field: &str) -> Self {
@@ -98,13 +106,24 @@ impl Node {
             value: None,
             children: Vec::new(),
             is_array: false,
-            loc: Loc { file: Arc::new(file.to_path_buf()), line: 1 },
+            loc: Loc {
+                file: Arc::new(file.to_path_buf()),
+                line: 1,
+            },
         }
     }
 
     /// An error located at this node and naming its key.
     pub fn error(&self, msg: impl Into<String>) -> Error {
-        Error::at(&self.loc, if self.key.is_empty() { None } else { Some(&self.key) }, msg)
+        Error::at(
+            &self.loc,
+            if self.key.is_empty() {
+                None
+            } else {
+                Some(&self.key)
+            },
+            msg,
+        )
     }
 
     /// First child with `key`.
@@ -115,7 +134,11 @@ impl Node {
     /// First child with `key`, or an error naming the missing field.
     pub fn req(&self, key: &str) -> Result<&Node> {
         self.get(key).ok_or_else(|| {
-            Error::at(&self.loc, Some(key), format!("missing field in `{}` block", self.key_or_root()))
+            Error::at(
+                &self.loc,
+                Some(key),
+                format!("missing field in `{}` block", self.key_or_root()),
+            )
         })
     }
 
@@ -134,7 +157,9 @@ impl Node {
 
     /// The value text, or an error if the node has none.
     pub fn text(&self) -> Result<&str> {
-        self.value.as_deref().ok_or_else(|| self.error("expected a value"))
+        self.value
+            .as_deref()
+            .ok_or_else(|| self.error("expected a value"))
     }
 
     /// The value as a finite f64.
@@ -192,7 +217,9 @@ impl Node {
             v[i] = c.as_f64()?;
         }
         if let Some(t) = &self.value {
-            return Err(self.error(format!("expected a vector block `{{ x = … y = … z = … }}`, got `{t}`")));
+            return Err(self.error(format!(
+                "expected a vector block `{{ x = … y = … z = … }}`, got `{t}`"
+            )));
         }
         Ok(v)
     }
@@ -234,7 +261,9 @@ impl Node {
 
 fn quote(t: &str) -> String {
     let plain = !t.is_empty()
-        && !t.chars().any(|c| c.is_whitespace() || "={}[]#\"'".contains(c))
+        && !t
+            .chars()
+            .any(|c| c.is_whitespace() || "={}[]#\"'".contains(c))
         && !t.starts_with("//")
         && !t.starts_with("/*")
         && !t.starts_with("<<");

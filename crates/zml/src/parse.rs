@@ -26,7 +26,10 @@ fn tokenize(src: &str, file: &Arc<PathBuf>) -> Result<Vec<Token>> {
     let mut i = 0;
     let mut line = 1u32;
     let mut out = Vec::new();
-    let loc = |line| Loc { file: file.clone(), line };
+    let loc = |line| Loc {
+        file: file.clone(),
+        line,
+    };
     while i < b.len() {
         let c = b[i];
         match c {
@@ -71,19 +74,31 @@ fn tokenize(src: &str, file: &Arc<PathBuf>) -> Result<Vec<Token>> {
                 i += 1;
             }
             b'{' => {
-                out.push(Token { tok: Tok::Open, line });
+                out.push(Token {
+                    tok: Tok::Open,
+                    line,
+                });
                 i += 1;
             }
             b'}' => {
-                out.push(Token { tok: Tok::Close, line });
+                out.push(Token {
+                    tok: Tok::Close,
+                    line,
+                });
                 i += 1;
             }
             b'[' => {
-                out.push(Token { tok: Tok::OpenArr, line });
+                out.push(Token {
+                    tok: Tok::OpenArr,
+                    line,
+                });
                 i += 1;
             }
             b']' => {
-                out.push(Token { tok: Tok::CloseArr, line });
+                out.push(Token {
+                    tok: Tok::CloseArr,
+                    line,
+                });
                 i += 1;
             }
             b'<' if b.get(i + 1) == Some(&b'<') => {
@@ -94,9 +109,16 @@ fn tokenize(src: &str, file: &Arc<PathBuf>) -> Result<Vec<Token>> {
                     .ok_or_else(|| Error::at(&loc(start), None, "unterminated `<<` include"))?;
                 let path = rest[..end].trim();
                 if path.contains('\n') || path.is_empty() {
-                    return Err(Error::at(&loc(start), None, "malformed `<< file >>` include"));
+                    return Err(Error::at(
+                        &loc(start),
+                        None,
+                        "malformed `<< file >>` include",
+                    ));
                 }
-                out.push(Token { tok: Tok::Include(path.to_string()), line });
+                out.push(Token {
+                    tok: Tok::Include(path.to_string()),
+                    line,
+                });
                 i += 2 + end + 2;
             }
             b'"' | b'\'' => {
@@ -112,7 +134,10 @@ fn tokenize(src: &str, file: &Arc<PathBuf>) -> Result<Vec<Token>> {
                 if j >= b.len() {
                     return Err(Error::at(&loc(start), None, "unterminated quoted string"));
                 }
-                out.push(Token { tok: Tok::Quoted(src[i + 1..j].to_string()), line: start });
+                out.push(Token {
+                    tok: Tok::Quoted(src[i + 1..j].to_string()),
+                    line: start,
+                });
                 i = j + 1;
             }
             _ => {
@@ -127,7 +152,10 @@ fn tokenize(src: &str, file: &Arc<PathBuf>) -> Result<Vec<Token>> {
                     }
                     j += 1;
                 }
-                out.push(Token { tok: Tok::Word(src[i..j].to_string()), line });
+                out.push(Token {
+                    tok: Tok::Word(src[i..j].to_string()),
+                    line,
+                });
                 i = j;
             }
         }
@@ -155,7 +183,12 @@ pub fn parse_file(path: impl AsRef<Path>) -> Result<Node> {
     parse_file_scoped(path.as_ref(), &mut scopes, 0, None)
 }
 
-fn parse_file_scoped(path: &Path, scopes: &mut Vec<Scope>, depth: usize, from: Option<&Loc>) -> Result<Node> {
+fn parse_file_scoped(
+    path: &Path,
+    scopes: &mut Vec<Scope>,
+    depth: usize,
+    from: Option<&Loc>,
+) -> Result<Node> {
     let src = std::fs::read_to_string(path).map_err(|e| {
         let msg = format!("cannot read `{}`: {e}", path.display());
         match from {
@@ -177,14 +210,24 @@ fn parse_src(src: &str, path: &Path, scopes: &mut Vec<Scope>, depth: usize) -> R
     let toks = tokenize(src, &file)?;
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
     let mut root = Node::root(path);
-    let mut p = Parser { toks, pos: 0, file, dir, scopes, depth };
+    let mut p = Parser {
+        toks,
+        pos: 0,
+        file,
+        dir,
+        scopes,
+        depth,
+    };
     root.children = p.block(None, false)?;
     Ok(root)
 }
 
 impl Parser<'_> {
     fn loc(&self, line: u32) -> Loc {
-        Loc { file: self.file.clone(), line }
+        Loc {
+            file: self.file.clone(),
+            line,
+        }
     }
 
     fn last_line(&self) -> u32 {
@@ -207,7 +250,11 @@ impl Parser<'_> {
                 return Ok(n.clone());
             }
         }
-        Err(Error::at(&self.loc(line), None, format!("undefined variable `${name}`")))
+        Err(Error::at(
+            &self.loc(line),
+            None,
+            format!("undefined variable `${name}`"),
+        ))
     }
 
     /// Substitutes `${name}` occurrences inside a value text.
@@ -216,9 +263,13 @@ impl Parser<'_> {
         let mut rest = text;
         while let Some(s) = rest.find("${") {
             out.push_str(&rest[..s]);
-            let e = rest[s..]
-                .find('}')
-                .ok_or_else(|| Error::at(&self.loc(line), None, format!("unterminated `${{` in `{text}`")))?;
+            let e = rest[s..].find('}').ok_or_else(|| {
+                Error::at(
+                    &self.loc(line),
+                    None,
+                    format!("unterminated `${{` in `{text}`"),
+                )
+            })?;
             let name = &rest[s + 2..s + e];
             let v = self.lookup(name, line)?;
             out.push_str(v.value.as_deref().unwrap_or(""));
@@ -244,7 +295,10 @@ impl Parser<'_> {
                     Some((t, l)) => Err(Error::at(
                         &self.loc(l),
                         None,
-                        format!("`{}` opened here is never closed", if t == Tok::Close { "{" } else { "[" }),
+                        format!(
+                            "`{}` opened here is never closed",
+                            if t == Tok::Close { "{" } else { "[" }
+                        ),
                     )),
                     None => Ok(out),
                 };
@@ -255,11 +309,19 @@ impl Parser<'_> {
                     if want == Some(&tok) {
                         return Ok(out);
                     }
-                    return Err(Error::at(&self.loc(line), None, format!("unexpected `{}`", tok_str(&tok))));
+                    return Err(Error::at(
+                        &self.loc(line),
+                        None,
+                        format!("unexpected `{}`", tok_str(&tok)),
+                    ));
                 }
                 Tok::Include(rel) => {
                     if self.depth >= MAX_INCLUDE_DEPTH {
-                        return Err(Error::at(&self.loc(line), None, "includes nested too deep (cycle?)"));
+                        return Err(Error::at(
+                            &self.loc(line),
+                            None,
+                            "includes nested too deep (cycle?)",
+                        ));
                     }
                     let path = self.dir.join(&rel);
                     let loc = self.loc(line);
@@ -269,11 +331,24 @@ impl Parser<'_> {
                 Tok::Eq => return Err(Error::at(&self.loc(line), None, "`=` without a key")),
                 Tok::Open | Tok::OpenArr if array => {
                     let is_arr = tok == Tok::OpenArr;
-                    let children = self.block(Some((if is_arr { Tok::CloseArr } else { Tok::Close }, line)), is_arr)?;
-                    out.push(Node { key: String::new(), value: None, children, is_array: is_arr, loc: self.loc(line) });
+                    let children = self.block(
+                        Some((if is_arr { Tok::CloseArr } else { Tok::Close }, line)),
+                        is_arr,
+                    )?;
+                    out.push(Node {
+                        key: String::new(),
+                        value: None,
+                        children,
+                        is_array: is_arr,
+                        loc: self.loc(line),
+                    });
                 }
                 Tok::Open | Tok::OpenArr => {
-                    return Err(Error::at(&self.loc(line), None, format!("`{}` without a key", tok_str(&tok))));
+                    return Err(Error::at(
+                        &self.loc(line),
+                        None,
+                        format!("`{}` without a key", tok_str(&tok)),
+                    ));
                 }
                 Tok::Word(w) | Tok::Quoted(w) if array => {
                     let node = self.value_node(String::new(), &w, line)?;
@@ -301,15 +376,31 @@ impl Parser<'_> {
             return Ok(n);
         }
         if text.starts_with('@') {
-            return Err(Error::at(&self.loc(line), None, format!("node references (`{text}`) are not supported")));
+            return Err(Error::at(
+                &self.loc(line),
+                None,
+                format!("node references (`{text}`) are not supported"),
+            ));
         }
         let value = self.inline_vars(text, line)?;
-        Ok(Node { key, value: Some(value), children: vec![], is_array: false, loc: self.loc(line) })
+        Ok(Node {
+            key,
+            value: Some(value),
+            children: vec![],
+            is_array: false,
+            loc: self.loc(line),
+        })
     }
 
     /// After a key: `= value [block]`, `{ … }` or `[ … ]`.
     fn keyed(&mut self, key: String, line: u32) -> Result<Node> {
-        let mut node = Node { key: key.clone(), value: None, children: vec![], is_array: false, loc: self.loc(line) };
+        let mut node = Node {
+            key: key.clone(),
+            value: None,
+            children: vec![],
+            is_array: false,
+            loc: self.loc(line),
+        };
         match self.next() {
             Some((Tok::Eq, l)) => match self.next() {
                 Some((Tok::Word(v) | Tok::Quoted(v), vl)) => {
@@ -319,18 +410,34 @@ impl Parser<'_> {
                         let (t, bl) = self.next().expect("peeked");
                         let arr = t == Tok::OpenArr;
                         node.is_array = arr;
-                        node.children = self.block(Some((if arr { Tok::CloseArr } else { Tok::Close }, bl)), arr)?;
+                        node.children = self.block(
+                            Some((if arr { Tok::CloseArr } else { Tok::Close }, bl)),
+                            arr,
+                        )?;
                     }
                 }
                 Some((t @ (Tok::Open | Tok::OpenArr), bl)) => {
                     let arr = t == Tok::OpenArr;
                     node.is_array = arr;
-                    node.children = self.block(Some((if arr { Tok::CloseArr } else { Tok::Close }, bl)), arr)?;
+                    node.children = self.block(
+                        Some((if arr { Tok::CloseArr } else { Tok::Close }, bl)),
+                        arr,
+                    )?;
                 }
                 Some((t, tl)) => {
-                    return Err(Error::at(&self.loc(tl), Some(&key), format!("expected a value, got `{}`", tok_str(&t))))
+                    return Err(Error::at(
+                        &self.loc(tl),
+                        Some(&key),
+                        format!("expected a value, got `{}`", tok_str(&t)),
+                    ))
                 }
-                None => return Err(Error::at(&self.loc(l), Some(&key), "expected a value, got end of file")),
+                None => {
+                    return Err(Error::at(
+                        &self.loc(l),
+                        Some(&key),
+                        "expected a value, got end of file",
+                    ))
+                }
             },
             Some((Tok::Open, bl)) => node.children = self.block(Some((Tok::Close, bl)), false)?,
             Some((Tok::OpenArr, bl)) => {
@@ -345,7 +452,11 @@ impl Parser<'_> {
                 ))
             }
             None => {
-                return Err(Error::at(&self.loc(self.last_line()), Some(&key), "expected `=`, `{` or `[` after key"))
+                return Err(Error::at(
+                    &self.loc(self.last_line()),
+                    Some(&key),
+                    "expected `=`, `{` or `[` after key",
+                ))
             }
         }
         Ok(node)

@@ -23,7 +23,15 @@ fn blocks_values_arrays_comments() {
 #[test]
 fn ranges_and_param_tokens() {
     let n = p("limits { z = -120..-5 } KL = ~1.1<-10,10> L0 = 1.0~0.01<0,2>").unwrap();
-    assert_eq!(n.req("limits").unwrap().req("z").unwrap().as_range().unwrap(), (-120.0, -5.0));
+    assert_eq!(
+        n.req("limits")
+            .unwrap()
+            .req("z")
+            .unwrap()
+            .as_range()
+            .unwrap(),
+        (-120.0, -5.0)
+    );
     assert_eq!(n.str("KL").unwrap(), "~1.1<-10,10>");
     assert_eq!(n.str("L0").unwrap(), "1.0~0.01<0,2>");
 }
@@ -90,7 +98,10 @@ fn includes_resolve_relative() {
     let e = parse_file(dir.join("bad.zml")).unwrap_err();
     assert_eq!(e.loc.unwrap().line, 2);
     std::fs::write(dir.join("cyc.zml"), "<< cyc.zml >>\n").unwrap();
-    assert!(parse_file(dir.join("cyc.zml")).unwrap_err().msg.contains("too deep"));
+    assert!(parse_file(dir.join("cyc.zml"))
+        .unwrap_err()
+        .msg
+        .contains("too deep"));
     std::fs::remove_dir_all(&dir).ok();
 }
 
@@ -149,5 +160,8 @@ fn serde_structs_seqs_and_errors() {
 
     let n = p("states = A arr [1]\nMuscleReflex { delay = 1 }\n").unwrap();
     let e = from_node::<Cfg>(&n).unwrap_err();
-    assert!(e.to_string().contains("max_duration") || e.to_string().contains("target"), "{e}");
+    assert!(
+        e.to_string().contains("max_duration") || e.to_string().contains("target"),
+        "{e}"
+    );
 }
