@@ -33,6 +33,12 @@ pub trait Controller: Send {
 
     /// For downcasting to the concrete type (e.g. [`crate::CpgController`]).
     fn as_any(&self) -> &dyn Any;
+
+    /// Mutable downcasting (e.g. [`crate::SwitchController::set_switch_time`]); every
+    /// controller of this crate returns `Some`.
+    fn as_any_mut(&mut self) -> Option<&mut dyn Any> {
+        None
+    }
 }
 
 /// The side and naming context a controller is created in (SCONE `Location`).
@@ -43,10 +49,16 @@ pub(crate) struct Location {
 }
 
 /// The block keys [`build_controller`] knows.
-pub const CONTROLLER_KEYS: [&str; 3] = ["GaitStateController", "ReflexController", "CpgController"];
+pub const CONTROLLER_KEYS: [&str; 4] = [
+    "GaitStateController",
+    "ReflexController",
+    "CpgController",
+    "SwitchController",
+];
 
 /// Builds the controller written in `node`: a `GaitStateController { … }`,
-/// `ReflexController { … }` or `CpgController { … }` block, or a file root holding
+/// `ReflexController { … }`, `CpgController { … }` or `SwitchController { … }` block
+/// (see [`crate::switch`]), or a file root holding
 /// exactly one of them. Free parameters (`~mean~std<min,max>`) are requested from
 /// `params` in SCONE's creation order.
 pub fn build_controller(
@@ -101,6 +113,9 @@ pub(crate) fn build_in(
             node, info, ctx, loc,
         )?)),
         "CpgController" => Ok(Box::new(crate::cpg::CpgController::build_ctx(
+            node, info, ctx,
+        )?)),
+        "SwitchController" => Ok(Box::new(crate::switch::SwitchController::build_ctx(
             node, info, ctx,
         )?)),
         k => Err(node.error(format!(

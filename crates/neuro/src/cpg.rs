@@ -262,10 +262,16 @@ pub struct Term {
     pub stance: bool,
     /// Target muscle index.
     pub muscle: usize,
+    /// Target muscle name without side suffix (a Table I row), e.g. `hamstrings`.
+    pub muscle_base: &'static str,
     pub contribution: Contribution,
     pub basis: Basis,
     /// The weight [-].
     pub weight: f64,
+    /// Bounds of the weight's parameter spec `<min,max>` [-] (±∞ for a plain number);
+    /// the mimic fit (§3.7.2) keeps weights inside them.
+    pub min: f64,
+    pub max: f64,
 }
 
 /// The CPG controller.
@@ -384,6 +390,22 @@ impl CpgController {
         out
     }
 
+    /// The entrained neuron (H-F / RG-F, §3.4) of each leg: index into `network`
+    /// (0 = right, 1 = left).
+    pub fn entrained_neurons(&self) -> [usize; 2] {
+        [self.entrain[0].0, self.entrain[1].0]
+    }
+
+    /// Sets the weight of every term whose parameter is called `name`; returns how many.
+    pub fn set_weight(&mut self, name: &str, w: f64) -> usize {
+        let mut n = 0;
+        for t in self.terms.iter_mut().filter(|t| t.name == name) {
+            t.weight = w;
+            n += 1;
+        }
+        n
+    }
+
     /// The periodicity measure (§3.7.1) of a feedback-free run of `duration` [s].
     pub fn periodicity(&self, duration: f64, settings: &PeriodicitySettings) -> Periodicity {
         periodicity(&self.free_run(duration), self.dt, settings)
@@ -499,6 +521,10 @@ impl Controller for CpgController {
     fn as_any(&self) -> &dyn Any {
         self
     }
+
+    fn as_any_mut(&mut self) -> Option<&mut dyn Any> {
+        Some(self)
+    }
 }
 
 /// Reads `network = path` relative to the file that names it, else relative to the working directory.
@@ -541,6 +567,16 @@ impl NetBuilder<'_, '_, '_> {
         } else {
             self.ctx.get_fixed(at, name, &spec)
         }
+    }
+
+    /// `<min,max>` of the spec written at `at` (±∞ when it is a plain number or a reference).
+    fn bounds(&self, at: &Node) -> zml::Result<(f64, f64)> {
+        Ok(
+            match optim::parse_spec(at.text()?, self.ctx.auto).map_err(|e| at.error(e))? {
+                optim::Spec::Free { min, max, .. } => (min, max),
+                _ => (f64::NEG_INFINITY, f64::INFINITY),
+            },
+        )
     }
 
     fn muscle(&self, at: &Node, base: &str, side: Side) -> zml::Result<usize> {
@@ -720,6 +756,7 @@ impl NetBuilder<'_, '_, '_> {
                                mk: &dyn Fn(usize) -> (Contribution, Basis)|
                  -> zml::Result<()> {
                     let w = self.par(at, &name, class)?;
+                    let (min, max) = self.bounds(at)?;
                     for (leg, &muscle) in muscle_ix.iter().enumerate() {
                         let (contribution, basis) = mk(leg);
                         terms.push(Term {
@@ -727,9 +764,12 @@ impl NetBuilder<'_, '_, '_> {
                             leg,
                             stance,
                             muscle,
+                            muscle_base: row.muscle,
                             contribution,
                             basis,
                             weight: w,
+                            min,
+                            max,
                         });
                     }
                     Ok(())

@@ -12,6 +12,9 @@
 //! - [`cpg`]: the study's UBG / TLU CPG controller (§3.2–3.5, Tables I–II), networks as data
 //!   files under `models/networks/`.
 //! - [`periodicity`]: the feedback-free periodicity measure (§3.7.1).
+//! - [`switch`]: `SwitchController`, reflex control with the CPG entraining in parallel,
+//!   then CPG control from `switch_time` (§3.7.3–3.7.4).
+//! - [`mimic`]: the mimic step's least-squares weights and cost (§3.7.2, Eqs. 12–14).
 
 mod par;
 
@@ -20,21 +23,26 @@ pub mod cpg;
 pub mod excitation;
 pub mod gait_state;
 pub mod matsuoka;
+pub mod mimic;
 pub mod periodicity;
 pub mod reflex;
 pub mod sensors;
+pub mod switch;
 
 pub use controller::{build_controller, Controller, CONTROLLER_KEYS};
 pub use cpg::{Basis, CpgController, FreeSet, Term};
 pub use excitation::{Contribution, Excitations};
 pub use gait_state::{gait_transitions, GaitState, GaitStateController, GaitThresholds, LegStatus};
 pub use matsuoka::{Network, NetworkState, NeuronParams, Rk4, Synapse};
+pub use mimic::{MimicFit, MimicSettings};
 pub use periodicity::{find_peaks, periodicity, Peak, Periodicity, PeriodicitySettings};
 pub use reflex::{DofReflex, MuscleReflex, Reflex, ReflexController};
 pub use sensors::{
     DofSensors, HistoryError, LegSensors, ModelInfo, MuscleSensors, SensorHistory, Sensors, Side,
     Signal,
 };
+
+pub use switch::{cpg_of, cpg_of_mut, SwitchController};
 
 #[cfg(test)]
 mod tests;

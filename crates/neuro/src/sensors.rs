@@ -221,7 +221,12 @@ impl SensorHistory {
 
     /// A history that keeps `frames` (≥ 2) frames.
     pub fn with_frames(info: &ModelInfo, frames: usize) -> Self {
-        let (n_muscles, n_dofs) = (info.muscle_names.len(), info.dof_names.len());
+        Self::with_sizes(info.muscle_names.len(), info.dof_names.len(), frames)
+    }
+
+    /// A history for snapshots with `n_muscles` muscles and `n_dofs` DOFs that keeps
+    /// `frames` (≥ 2) frames.
+    pub fn with_sizes(n_muscles: usize, n_dofs: usize, frames: usize) -> Self {
         let width = n_muscles * MUSCLE_CH + n_dofs * DOF_CH + 2 * LEG_CH + 2;
         let capacity = frames.max(2);
         SensorHistory {

@@ -292,11 +292,11 @@ fn table_ii_parameter_counts() {
     assert_eq!((motor("ST."), motor("SW.")), (12, 12));
 }
 
-fn parse(text: &str) -> zml::Node {
+pub(crate) fn parse(text: &str) -> zml::Node {
     zml::parse_str(text, repo().join("models/inline.scone")).unwrap()
 }
 
-fn load_controller(file: &str, params: &mut dyn optim::Params) -> Box<dyn Controller> {
+pub(crate) fn load_controller(file: &str, params: &mut dyn optim::Params) -> Box<dyn Controller> {
     let root = zml::parse_file(repo().join(file)).unwrap();
     build_controller(&root, &h0918_info(), params).unwrap_or_else(|e| panic!("{e}"))
 }
@@ -678,4 +678,62 @@ fn periodicity_penalizes_a_silent_network() {
     let p = c.periodicity(30.0, &PeriodicitySettings::default());
     assert_eq!(p.non_periodic, 12);
     assert!((p.penalty - (12.0 + 0.83)).abs() < 1e-12, "{p:?}");
+}
+
+/// A synthetic walking-like sensor sequence every `dt` [s] for `duration` [s]: legs in
+/// anti-phase at `stride_hz`, stance (vertical GRF 0.3–1.1 BW) for the first 60 % of each
+/// stride, swing (0) after; muscle lengths, forces and the torso angle oscillate with
+/// muscle-specific phases and harmonics so that the CPG's basis signals are independent.
+pub(crate) fn synthetic_gait(
+    info: &ModelInfo,
+    duration: f64,
+    dt: f64,
+    stride_hz: f64,
+    theta_ref: f64,
+) -> Vec<Sensors> {
+    use std::f64::consts::TAU;
+    let n = (duration / dt).round() as usize;
+    let mut out = Vec::with_capacity(n);
+    for k in 0..n {
+        let t = k as f64 * dt;
+        let mut s = Sensors::new(info);
+        s.t = t;
+        for leg in 0..2 {
+            let phi = (stride_hz * t + 0.5 * leg as f64).rem_euclid(1.0);
+            let grf = if phi < 0.6 {
+                0.3 + 0.8 * (std::f64::consts::PI * phi / 0.6).sin()
+            } else {
+                0.0
+            };
+            s.legs[leg] = LegSensors {
+                load: grf,
+                grf_y_norm: grf,
+                sag_pos: 0.3 * (TAU * phi).cos(),
+                length: 0.9,
+            };
+        }
+        for (m, ms) in s.muscles.iter_mut().enumerate() {
+            let leg = if m < 9 { 0.0 } else { 0.5 };
+            let phi = stride_hz * t + leg;
+            let c = 0.11 * (m % 9) as f64;
+            *ms = MuscleSensors {
+                fiber_length_norm: 1.0
+                    + 0.15 * (TAU * (phi + c)).sin()
+                    + 0.05 * (2.0 * TAU * (phi + 0.07 * m as f64)).sin(),
+                fiber_velocity_norm: 0.0,
+                force_norm: 0.4
+                    + 0.3 * (TAU * (phi + 0.2 + 0.13 * m as f64)).sin()
+                    + 0.1 * (3.0 * TAU * (phi + 0.05 * m as f64)).sin(),
+                activation: 0.1,
+            };
+        }
+        let w = TAU * 2.0 * stride_hz;
+        s.torso_angle = theta_ref + 0.04 * (w * t).sin() + 0.01 * (TAU * 0.3 * t).sin();
+        s.torso_angular_velocity =
+            0.04 * w * (w * t).cos() + 0.01 * TAU * 0.3 * (TAU * 0.3 * t).cos();
+        s.dofs[0].pos = s.torso_angle;
+        s.dofs[0].vel = s.torso_angular_velocity;
+        out.push(s);
+    }
+    out
 }
