@@ -2,8 +2,11 @@
 //!
 //! - `plant/constant_excitation`: plant's own benchmark ([`plant::bench::simulate_constant_excitation`]).
 //! - `objective/<scenario>`: the full control loop (controller + plant + measures) of the
-//!   bundled scenario at its parameter means.
-//! - `optim/update`: ask + tell cost of a CMA generation ([`optim::bench::update_cost`]).
+//!   bundled scenario: the committed walking gait `models/gh2010-h0918v3.par` for the default
+//!   scenario, the parameter means otherwise.
+//! - `optim/update`: ask + tell cost of a CMA generation ([`optim::bench::update_cost`]) at
+//!   the scenario's size and at the study's largest (TLU, n = 105), λ = 10.
+//! - `optim/ellipsoid10`: evaluations per second of a whole 10-D ellipsoid run.
 
 use crate::error::CliError;
 use crate::objective::Objective;
@@ -12,13 +15,18 @@ use serde_json::json;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// The bundled scenario the simulation benchmarks use.
-pub fn default_scenario() -> PathBuf {
-    let local = PathBuf::from("models/gh2010-h0918v3.scone");
+/// A bundled file under `models/`, from the working folder or the source tree.
+fn bundled(name: &str) -> PathBuf {
+    let local = Path::new("models").join(name);
     if local.exists() {
         return local;
     }
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/gh2010-h0918v3.scone")
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models").join(name)
+}
+
+/// The bundled scenario the simulation benchmarks use.
+pub fn default_scenario() -> PathBuf {
+    bundled("gh2010-h0918v3.scone")
 }
 
 pub fn run(json_out: bool, seconds: f64, scenario: Option<&Path>) -> Result<(), CliError> {
@@ -39,10 +47,14 @@ pub fn run(json_out: bool, seconds: f64, scenario: Option<&Path>) -> Result<(), 
     let p =
         plant::bench::simulate_constant_excitation(model, &obj.base_state, seconds, 0.05, obj.dt);
 
-    // The full objective: controller + plant + measures, at the parameter means.
-    let means = obj.means();
+    // The full objective: controller + plant + measures, on the committed walking gait
+    // (a falling gait would time only the steps before the fall).
+    let point = match scenario {
+        None => crate::replay::point_from_par(&obj, &bundled("gh2010-h0918v3.par"))?.0,
+        Some(_) => obj.means(),
+    };
     let t0 = Instant::now();
-    let ev = obj.evaluate(&means)?;
+    let ev = obj.evaluate(&point)?;
     let wall = t0.elapsed().as_secs_f64();
     let ctrl_steps = (ev.summary.duration_s / obj.dt).round().max(1.0);
     let sub = (obj.dt / model.settings.substep).round().max(1.0);
@@ -53,12 +65,13 @@ pub fn run(json_out: bool, seconds: f64, scenario: Option<&Path>) -> Result<(), 
         0.0
     };
 
-    let cma = optim::bench::update_cost(
-        obj.space.iter().filter(|p| p.std > 0.0).count().max(1),
-        10,
-        200,
-    )
-    .map_err(|e| CliError::runtime(e.to_string()))?;
+    let runtime = |e: optim::Error| CliError::runtime(e.to_string());
+    let n_free = obj.space.iter().filter(|p| p.std > 0.0).count().max(1);
+    let cmas = [
+        optim::bench::update_cost(n_free, 10, 200).map_err(runtime)?,
+        optim::bench::update_cost(105, 10, 200).map_err(runtime)?,
+    ];
+    let ell = optim::bench::ellipsoid_throughput(10, 5).map_err(runtime)?;
 
     let name = path
         .file_stem()
@@ -85,15 +98,17 @@ pub fn run(json_out: bool, seconds: f64, scenario: Option<&Path>) -> Result<(), 
                 "fitness": ev.fitness,
             }
         ],
-        "optimizer": [
-            {
-                "name": "optim/update",
-                "n": cma.n,
-                "lambda": cma.lambda,
-                "us_per_generation": cma.us_per_generation,
-                "us_per_eigendecomposition": cma.us_per_eigendecomposition,
-            }
-        ]
+        "optimizer": cmas.iter().map(|c| json!({
+            "name": "optim/update",
+            "n": c.n,
+            "lambda": c.lambda,
+            "us_per_generation": c.us_per_generation,
+            "us_per_eigendecomposition": c.us_per_eigendecomposition,
+        })).chain(std::iter::once(json!({
+            "name": "optim/ellipsoid10",
+            "evaluations_per_second": ell.evaluations_per_second,
+            "median_evaluations": ell.median_evaluations,
+        }))).collect::<Vec<_>>()
     });
     if json_out {
         println!("{out}");
@@ -110,9 +125,15 @@ pub fn run(json_out: bool, seconds: f64, scenario: Option<&Path>) -> Result<(), 
             ev.summary.duration_s,
             if ev.summary.fell { ", fell" } else { "" }
         );
+        for c in &cmas {
+            println!(
+                "optim/update: n = {}, λ = {}: {:.1} µs/generation",
+                c.n, c.lambda, c.us_per_generation
+            );
+        }
         println!(
-            "optim/update: n = {}, λ = {}: {:.1} µs/generation",
-            cma.n, cma.lambda, cma.us_per_generation
+            "optim/ellipsoid10: {:.0} evaluations/s (median {} evaluations to 1e-8)",
+            ell.evaluations_per_second, ell.median_evaluations
         );
     }
     Ok(())

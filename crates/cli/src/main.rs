@@ -9,7 +9,7 @@
 //! - [`log`]: MCAP logs for Foxglove.
 //! - [`optimize`], [`replay`], [`check`], [`bench`]: the commands.
 
-use cli::{bench, check, error, optimize, replay};
+use cli::{bench, check, error, optimize, replay, report_cmd};
 
 use clap::{Args, Parser, Subcommand};
 use error::CliError;
@@ -41,6 +41,12 @@ enum Cmd {
     Check(CheckArgs),
     /// Run the simulation and optimizer benchmarks.
     Bench(BenchArgs),
+    /// Re-simulate a result into a gait trace (`.trace.json`: DOFs, joint moments per kg,
+    /// GRF per BW, excitation sources, gait events) for `report`.
+    Trace(TraceArgs),
+    /// Write Table III and Fig. 4/5-like SVGs for every trace in a folder (tracing any `.par`
+    /// there that has none yet).
+    Report(ReportArgs),
 }
 
 #[derive(Args, Debug)]
@@ -100,11 +106,52 @@ pub struct BenchArgs {
     #[arg(long)]
     pub json: bool,
     /// Simulated seconds per simulation benchmark.
-    #[arg(long, value_name = "SECONDS", default_value_t = 2.0)]
+    #[arg(long, value_name = "SECONDS", default_value_t = 10.0)]
     pub duration: f64,
-    /// Scenario for the simulation benchmarks (default: models/gh2010-h0918v3.scone).
+    /// Scenario for the simulation benchmarks (default: models/gh2010-h0918v3.scone, with the
+    /// committed walking gait models/gh2010-h0918v3.par for the control-loop benchmark).
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
+}
+
+#[derive(Args, Debug)]
+pub struct TraceArgs {
+    /// A `.par` file, or a results folder (its best `.par` is used).
+    pub par_or_dir: PathBuf,
+    /// Scenario file (default: `config.scone` in the results folder / beside the `.par`).
+    #[arg(long, value_name = "FILE")]
+    pub scenario: Option<PathBuf>,
+    /// Output trace (default: the `.par` path with `.trace.json` instead of `.par`).
+    #[arg(long, value_name = "FILE.trace.json")]
+    pub out: Option<PathBuf>,
+    /// Legend label (default: "<controller> <stage>").
+    #[arg(long, value_name = "L")]
+    pub label: Option<String>,
+    /// Controller name, e.g. UBG, TLU (default: the file name's first word, upper case).
+    #[arg(long, value_name = "C")]
+    pub controller: Option<String>,
+    /// Stage: two-step, step1, step2, step3, reflex, … (default: read off the file name).
+    #[arg(long, value_name = "S")]
+    pub stage: Option<String>,
+    /// Simulated time [s] instead of the scenario's max_duration.
+    #[arg(long, value_name = "SECONDS")]
+    pub max_duration: Option<f64>,
+    /// Print a JSON summary of the trace on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Args, Debug)]
+pub struct ReportArgs {
+    /// Folder with `*.trace.json` files and/or `.par` files (each with `<stem>.scone` or
+    /// `config.scone` beside it; of a results folder's `NNNN_<fitness>.par` only the best).
+    pub dir: PathBuf,
+    /// Output folder (default: DIR/report).
+    #[arg(long, value_name = "DIR2")]
+    pub out: Option<PathBuf>,
+    /// Print the files written and Table III's rows as one JSON object.
+    #[arg(long)]
+    pub json: bool,
 }
 
 fn run(cli: Cli) -> Result<(), CliError> {
@@ -127,6 +174,23 @@ fn run(cli: Cli) -> Result<(), CliError> {
         }),
         Cmd::Check(a) => check::run(&a.files),
         Cmd::Bench(a) => bench::run(a.json, a.duration, a.scenario.as_deref()),
+        Cmd::Trace(a) => report_cmd::run_trace(&report_cmd::TraceOptions {
+            par_or_dir: a.par_or_dir,
+            scenario: a.scenario,
+            out: a.out,
+            labels: report_cmd::LabelOverrides {
+                label: a.label,
+                controller: a.controller,
+                stage: a.stage,
+            },
+            max_duration: a.max_duration,
+            json: a.json,
+        }),
+        Cmd::Report(a) => report_cmd::run_report(&report_cmd::ReportOptions {
+            dir: a.dir,
+            out: a.out,
+            json: a.json,
+        }),
     }
 }
 

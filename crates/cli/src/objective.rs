@@ -201,7 +201,7 @@ impl Objective {
         plant::forward(model, &state, &mut data, &exc0, &plant::VecN::zeros(), 0.0)
             .map_err(|e| CliError::bad_input(format!("initial state: {e}")))?;
         let inp = step_input(&state, &data);
-        let cpg = ctrl.as_any().downcast_ref::<neuro::CpgController>();
+        let cpg = neuro::cpg_of(ctrl.as_ref()); // alone or inside a SwitchController
         let periodicity = |d: f64, s: &neuro::PeriodicitySettings| {
             cpg.map_or(0.0, |c| c.periodicity(d, s).penalty)
         };

@@ -1,0 +1,63 @@
+//! Committed optimization results still walk: each test replays a `.par` under `models/`
+//! with the bundled scenario and checks the gait summary (issue 7: Geyer–Herr reflex gait).
+//! Any change to the plant, muscles, controllers or measures that breaks walking fails here.
+
+use assert_cmd::Command;
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../..")
+        .canonicalize()
+        .unwrap()
+}
+
+/// `cpg-walk replay PAR --scenario SCENARIO --json`, with the MCAP in a temporary folder.
+fn replay(par: &str, scenario: &str) -> Value {
+    let dir = tempfile::tempdir().unwrap();
+    let o = Command::cargo_bin("cpg-walk")
+        .unwrap()
+        .current_dir(root())
+        .args(["replay", par, "--scenario", scenario, "--json", "--out"])
+        .arg(dir.path().join("replay.mcap"))
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "replay failed: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    assert!(dir.path().join("replay.mcap").metadata().unwrap().len() > 0);
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+fn num(v: &Value, k: &str) -> f64 {
+    v[k].as_f64()
+        .unwrap_or_else(|| panic!("`{k}` missing in {v}"))
+}
+
+/// Walks the whole scenario duration at ≥ 1.0 m/s with step frequency and step length
+/// inside the normal ranges the study quotes (Table III: 1.50–2.19 Hz, 0.56–0.92 m).
+fn assert_walks(s: &Value, duration: f64) {
+    println!("{s}");
+    assert_eq!(s["fell"], Value::Bool(false), "fell: {s}");
+    assert!(
+        (num(s, "duration_s") - duration).abs() < 1e-6,
+        "walked {} s",
+        num(s, "duration_s")
+    );
+    let v = num(s, "velocity_mps");
+    let f = num(s, "step_frequency_hz");
+    let l = num(s, "step_length_m");
+    assert!(v >= 1.0, "velocity {v} m/s");
+    assert!((1.50..=2.19).contains(&f), "step frequency {f} Hz");
+    assert!((0.56..=0.92).contains(&l), "step length {l} m");
+    assert!(num(s, "cost_of_transport") > 0.0);
+}
+
+#[test]
+fn committed_gh2010_gait_walks_20_s() {
+    let s = replay("models/gh2010-h0918v3.par", "models/gh2010-h0918v3.scone");
+    assert_walks(&s, 20.0);
+}
