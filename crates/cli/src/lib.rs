@@ -6,6 +6,7 @@
 //! - [`log`]: MCAP logs (JSON + jsonschema, zstd) that open in Foxglove.
 //! - [`objective`]: the simulation objective (model + state + controller + measures).
 //! - [`optimize`], [`replay`], [`check`], [`bench`]: the commands.
+//! - [`report_cmd`]: `trace` (replay into a gait trace) and `report` (Table III, Figs. 4–5).
 //! - [`error`]: errors with exit codes (1 runtime, 2 bad input, 130 interrupted).
 
 pub mod bench;
@@ -16,4 +17,5 @@ pub mod measures;
 pub mod objective;
 pub mod optimize;
 pub mod replay;
+pub mod report_cmd;
 pub mod scenario;

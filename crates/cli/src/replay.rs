@@ -319,8 +319,8 @@ impl Observer for McapObserver<'_> {
     }
 }
 
-/// Resolves `PAR_OR_DIR` and the scenario.
-fn locate(o: &Options) -> Result<(PathBuf, PathBuf), CliError> {
+/// Resolves `PAR_OR_DIR` and the scenario (the `.par`, the scenario file).
+pub fn locate(o: &Options) -> Result<(PathBuf, PathBuf), CliError> {
     let p = &o.par_or_dir;
     if !p.exists() {
         return Err(CliError::bad_input(format!(
