@@ -16,9 +16,10 @@
 //!   vestibular contributions (a contribution is left empty when the controller has no such
 //!   pathway, i.e. it is zero for every muscle over the whole run);
 //! - `heel_strikes`: the objective's heel strikes (load |GRF|/BW rising through 0.1 after at
-//!   least 0.15 s unloaded); `toe_offs`: the start of such a swing, i.e. the load falling
-//!   below 0.1 and staying below for at least [`MIN_SWING_S`] (so a foot that bounces or
-//!   scuffs has one toe-off per stride, the one its next heel strike ends);
+//!   least 0.15 s unloaded); `toe_offs`: the end of each stance, i.e. the first time after a
+//!   heel strike that the load falls below 0.1 and stays below for at least
+//!   [`MIN_TOE_OFF_S`] (a landing bounce is shorter; a toe scuff later in swing comes after
+//!   it), so there is one toe-off per stride;
 //! - `summary`: the objective's gait summary.
 
 use crate::error::{io, CliError};
@@ -32,9 +33,9 @@ use std::path::{Path, PathBuf};
 
 /// Load threshold on |GRF|/BW for contact (the objective's heel-strike threshold) [-].
 pub const CONTACT_LOAD: f64 = 0.1;
-/// Shortest unloaded phase whose start counts as a toe-off [s]: the swing the objective
-/// requires before a heel strike (a toe scuff or a bounce is not a step).
-pub const MIN_SWING_S: f64 = 0.15;
+/// Shortest unloaded phase whose start counts as a toe-off [s]: longer than a foot bouncing
+/// after landing, shorter than any swing.
+pub const MIN_TOE_OFF_S: f64 = 0.05;
 /// Ending of trace files.
 pub const TRACE_EXT: &str = ".trace.json";
 
@@ -203,9 +204,11 @@ pub struct TraceObserver {
     vestibular: Vec<Vec<f64>>,
     heel_strikes: Vec<GaitEvent>,
     toe_offs: Vec<GaitEvent>,
-    /// Per leg: since when the leg is unloaded [s] (`None` while loaded) and whether that
-    /// unloaded phase already gave its toe-off (or began before the first sample).
-    unloaded: [Option<(f64, bool)>; 2],
+    /// Per leg: since when the leg is unloaded [s] (`None` while loaded).
+    unloaded: [Option<f64>; 2],
+    /// Per leg: in a stance whose toe-off has not been recorded yet (set by a heel strike,
+    /// or by a stance in progress at the first sample).
+    in_stance: [bool; 2],
     started: bool,
 }
 
@@ -237,6 +240,7 @@ impl TraceObserver {
             heel_strikes: Vec::new(),
             toe_offs: Vec::new(),
             unloaded: [None; 2],
+            in_stance: [false; 2],
             started: false,
         }
     }
@@ -331,20 +335,20 @@ impl Observer for TraceObserver {
                 self.heel_strikes.push(GaitEvent { side: leg, t });
             }
             let loaded = d.grf[leg].norm() / bw >= CONTACT_LOAD;
-            // The same test as the objective's heel strike (`t − unloaded since ≥ 0.15 s`, at
-            // the rise) or, for a swing not yet ended, at any unloaded sample.
-            if let Some((t0, false)) = self.unloaded[leg] {
-                if t - t0 >= MIN_SWING_S {
-                    self.toe_offs.push(GaitEvent { side: leg, t: t0 });
-                    self.unloaded[leg] = Some((t0, true));
-                }
+            if f.heel_strike[leg] || (!self.started && loaded) {
+                self.in_stance[leg] = true;
             }
             self.unloaded[leg] = match (loaded, self.unloaded[leg]) {
                 (true, _) => None,
-                // A swing in progress at the first sample began before it: no toe-off.
-                (false, None) => Some((t, !self.started)),
+                (false, None) => Some(t),
                 (false, u) => u,
             };
+            if let Some(t0) = self.unloaded[leg] {
+                if self.in_stance[leg] && t - t0 >= MIN_TOE_OFF_S {
+                    self.toe_offs.push(GaitEvent { side: leg, t: t0 });
+                    self.in_stance[leg] = false;
+                }
+            }
         }
         self.started = true;
         Ok(())
