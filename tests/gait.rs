@@ -61,3 +61,25 @@ fn committed_gh2010_gait_walks_20_s() {
     let s = replay("models/gh2010-h0918v3.par", "models/gh2010-h0918v3.scone");
     assert_walks(&s, 20.0);
 }
+
+#[test]
+fn committed_rs2_warm_start_gait_walks_20_s() {
+    // SCONE's own Hyfydy solution (models/init/H0918GaitRS2Hfd4.par) falls after 1.8 s in
+    // our engine; this is the same scenario re-optimized from it as a warm start.
+    let s = replay("models/rs2-h0918v3.par", "models/rs2-h0918v3.scone");
+    assert_walks(&s, 20.0);
+}
+
+#[test]
+fn scones_own_rs2_solution_is_replayed_unchanged() {
+    // The cross-engine fidelity figure of models/RESULTS.md: it must run (no error) and
+    // reproduce the recorded outcome; a change to the physics shows up here first.
+    let s = replay(
+        "models/init/H0918GaitRS2Hfd4.par",
+        "models/rs2-h0918v3.scone",
+    );
+    println!("{s}");
+    let d = num(&s, "duration_s");
+    assert_eq!(s["fell"], Value::Bool(true));
+    assert!((1.0..3.0).contains(&d), "walked {d} s");
+}
