@@ -169,6 +169,7 @@ fn optimize_writes_results_folder_and_replay_reads_it() {
         "/muscles/reflex",
         "/muscles/vestibular",
         "/grf",
+        "/gait/phase",
         "/controller",
     ] {
         assert_eq!(

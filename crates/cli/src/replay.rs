@@ -9,6 +9,8 @@
 //!   `/muscles/{cpg,reflex,vestibular}` (the contribution of each source);
 //! - `/grf`: GRF [N] and centre of pressure [m] per foot;
 //! - `/controller`: the controller's own channels (gait phase per leg, neuron u, f, y, …);
+//! - `/gait/phase`: stance per leg (vertical GRF > 20 % body weight, study §3.5) and leg
+//!   load |GRF|/BW (SCONE's leg load);
 //! - `/gait/heel_strike`: one message per heel strike;
 //! - `/measures`: every measure term's value so far.
 
@@ -32,6 +34,9 @@ pub struct Options {
 /// Scene and transform messages at most at this rate [Hz].
 const SCENE_HZ: f64 = 100.0;
 
+/// Stance threshold on the vertical GRF [BW] (study §3.5).
+const STANCE_LOAD: f64 = 0.2;
+
 struct McapObserver<'a> {
     log: McapLog,
     model: &'a plant::Model,
@@ -39,6 +44,7 @@ struct McapObserver<'a> {
     dof_vel: FieldsChannel,
     mus: [FieldsChannel; 7],
     grf: FieldsChannel,
+    phase: FieldsChannel,
     ctrl: Option<FieldsChannel>,
     measures: Option<FieldsChannel>,
     tf: log::Channel,
@@ -129,6 +135,15 @@ impl<'a> McapObserver<'a> {
             grf_fields,
             "force [N], centre of pressure [m]",
         )?;
+        let phase = FieldsChannel::new(
+            &mut log,
+            "/gait/phase",
+            "cpg_walk.GaitPhase",
+            ["stance_r", "stance_l", "load_r", "load_l"]
+                .map(String::from)
+                .to_vec(),
+            "stance (1) or swing (0) by vertical GRF > 0.2 BW; leg load |GRF|/BW [-]",
+        )?;
         let tf = log.channel(
             "/tf",
             "foxglove.FrameTransforms",
@@ -152,6 +167,7 @@ impl<'a> McapObserver<'a> {
             dof_vel,
             mus,
             grf,
+            phase,
             ctrl: None,
             measures: None,
             tf,
@@ -291,6 +307,16 @@ impl Observer for McapObserver<'_> {
             d.cop[1].y,
         ];
         self.grf.write(&mut self.log, t_ns, &g)?;
+        let bw = self.model.body_weight();
+        let stance =
+            |leg: usize| f64::from(u8::from(d.grf_normal(self.model, leg) > STANCE_LOAD * bw));
+        let p = [
+            stance(0),
+            stance(1),
+            d.grf[0].norm() / bw,
+            d.grf[1].norm() / bw,
+        ];
+        self.phase.write(&mut self.log, t_ns, &p)?;
         if let Some(ch) = &self.ctrl {
             f.controller.channel_values(&mut self.ctrl_buf);
             ch.write(&mut self.log, t_ns, &self.ctrl_buf)?;
