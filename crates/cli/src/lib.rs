@@ -6,6 +6,7 @@
 //! - [`log`]: MCAP logs (JSON + jsonschema, zstd) that open in Foxglove.
 //! - [`objective`]: the simulation objective (model + state + controller + measures).
 //! - [`optimize`], [`replay`], [`check`], [`bench`]: the commands.
+//! - [`mimic`]: the mimic objective (study §3.7.2); [`study`]: the `study` pipeline (§3.7–3.8).
 //! - [`report_cmd`]: `trace` (replay into a gait trace) and `report` (Table III, Figs. 4–5).
 //! - [`error`]: errors with exit codes (1 runtime, 2 bad input, 130 interrupted).
 
@@ -14,8 +15,10 @@ pub mod check;
 pub mod error;
 pub mod log;
 pub mod measures;
+pub mod mimic;
 pub mod objective;
 pub mod optimize;
 pub mod replay;
 pub mod report_cmd;
 pub mod scenario;
+pub mod study;

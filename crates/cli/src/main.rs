@@ -9,7 +9,7 @@
 //! - [`log`]: MCAP logs for Foxglove.
 //! - [`optimize`], [`replay`], [`check`], [`bench`]: the commands.
 
-use cli::{bench, check, error, optimize, replay, report_cmd};
+use cli::{bench, check, error, optimize, replay, report_cmd, study};
 
 use clap::{Args, Parser, Subcommand};
 use error::CliError;
@@ -47,6 +47,10 @@ enum Cmd {
     /// Write Table III and Fig. 4/5-like SVGs for every trace in a folder (tracing any `.par`
     /// there that has none yet).
     Report(ReportArgs),
+    /// Run the study's pipeline (mimic → full → robustness → velocity steps 1–3) for each
+    /// controller into a study folder (`<ctrl>-<stage>.par`, `study.json`), then `report`.
+    /// Resumable: finished stages are skipped, an interrupted one resumes from its checkpoint.
+    Study(StudyArgs),
 }
 
 #[derive(Args, Debug)]
@@ -142,6 +146,28 @@ pub struct TraceArgs {
 }
 
 #[derive(Args, Debug)]
+pub struct StudyArgs {
+    /// Study folder (created if missing; default: `results/study`).
+    #[arg(long, value_name = "DIR", default_value = "results/study")]
+    pub out: PathBuf,
+    /// Folder with the `<ctrl>-{mimic,full,step1,step2,step3}.scone` scenarios.
+    #[arg(long, value_name = "DIR", default_value = "models/study")]
+    pub scenarios: PathBuf,
+    /// Controllers, in order (repeatable; default: ubg, then tlu).
+    #[arg(long = "controller", value_name = "NAME")]
+    pub controllers: Vec<String>,
+    /// Number of evaluation threads (default: all cores). Results do not depend on it.
+    #[arg(long, value_name = "N")]
+    pub threads: Option<usize>,
+    /// Random seed of every stage (default: each scenario's `random_seed`).
+    #[arg(long, value_name = "S")]
+    pub seed: Option<u64>,
+    /// Tiny settings for tests: 2 generations of λ = 4 per stage, 1.5 s simulations.
+    #[arg(long)]
+    pub quick: bool,
+}
+
+#[derive(Args, Debug)]
 pub struct ReportArgs {
     /// Folder with `*.trace.json` files and/or `.par` files (each with `<stem>.scone` or
     /// `config.scone` beside it; of a results folder's `NNNN_<fitness>.par` only the best).
@@ -185,6 +211,18 @@ fn run(cli: Cli) -> Result<(), CliError> {
             },
             max_duration: a.max_duration,
             json: a.json,
+        }),
+        Cmd::Study(a) => study::run(&study::Options {
+            out: a.out,
+            scenarios: a.scenarios,
+            controllers: if a.controllers.is_empty() {
+                vec!["ubg".into(), "tlu".into()]
+            } else {
+                a.controllers
+            },
+            threads: a.threads,
+            seed: a.seed,
+            quick: a.quick,
         }),
         Cmd::Report(a) => report_cmd::run_report(&report_cmd::ReportOptions {
             dir: a.dir,

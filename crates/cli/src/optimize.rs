@@ -163,12 +163,11 @@ pub fn run(o: &Options) -> Result<(), CliError> {
             (s, out)
         }
     };
-    let scn = Scenario::load(&scn_path)?;
+    let (scn, objective) = load_problem(&scn_path)?;
     for w in &scn.warnings {
         eprintln!("warning: {w}");
     }
-    let objective = Objective::new(scn.clone())?;
-    let n_free = objective.space.iter().filter(|p| p.std > 0.0).count();
+    let n_free = objective.space().iter().filter(|p| p.std > 0.0).count();
     if n_free == 0 {
         return Err(CliError::bad_input(format!(
             "{}: the scenario has no free parameter",
@@ -199,7 +198,7 @@ pub fn run(o: &Options) -> Result<(), CliError> {
         if c.infos()
             .iter()
             .map(|p| &p.name)
-            .ne(objective.space.iter().map(|p| &p.name))
+            .ne(objective.space().iter().map(|p| &p.name))
         {
             return Err(CliError::bad_input(format!(
                 "{}: the checkpoint's parameters do not match {}",
@@ -216,7 +215,7 @@ pub fn run(o: &Options) -> Result<(), CliError> {
             )));
         }
         std::fs::create_dir_all(&out).map_err(|e| io(&out, e))?;
-        let mut infos = objective.space.clone();
+        let mut infos = objective.space().to_vec();
         // SCONE `init` blocks (or `--init PAR`) seed the parameter means and stds (§4.1).
         let inits: Vec<(ParInit, PathBuf)> = match &o.init {
             Some(p) => vec![(ParInit::default(), p.clone())],
@@ -356,12 +355,7 @@ pub fn run(o: &Options) -> Result<(), CliError> {
     )?;
     mlog.attach(CONFIG, "text/plain", scn.to_zml().as_bytes())?;
 
-    let interrupted = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupted.clone();
-        // A second handler registration (tests in one process) is not an error worth failing for.
-        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::SeqCst));
-    }
+    let interrupted = interrupt_flag();
 
     let tty = std::io::stderr().is_terminal();
     let bar = if tty {
@@ -403,11 +397,8 @@ pub fn run(o: &Options) -> Result<(), CliError> {
             break;
         }
         let pop: Vec<Vec<f64>> = cma.ask().iter().map(|c| c.evaluated.clone()).collect();
-        let results: Vec<Result<f64, CliError>> = pool.install(|| {
-            pop.par_iter()
-                .map(|x| objective.evaluate(x).map(|e| e.fitness))
-                .collect()
-        });
+        let results: Vec<Result<f64, CliError>> =
+            pool.install(|| pop.par_iter().map(|x| objective.fitness(x)).collect());
         // The scenario was validated at the parameter means; an error now depends on the
         // sample (e.g. a build that rejects an extreme value): a failed evaluation, scored
         // as the worst fitness by the optimizer, reported once.
@@ -432,8 +423,11 @@ pub fn run(o: &Options) -> Result<(), CliError> {
         let improved = run_info.best_fitness.is_none_or(|b| best.fitness < b);
         if improved {
             let fname = gen_par_name(g, best.fitness);
-            ParFile::from_columns(cma.infos(), &best.point, &rep.mean, &rep.std)
-                .and_then(|par| par.write(out.join(&fname)))
+            let mut par = ParFile::from_columns(cma.infos(), &best.point, &rep.mean, &rep.std)
+                .map_err(|e| CliError::runtime(e.to_string()))?;
+            par.entries
+                .extend(objective.extra_par_entries(&best.point)?);
+            par.write(out.join(&fname))
                 .map_err(|e| CliError::runtime(e.to_string()))?;
             run_info.best_fitness = Some(best.fitness);
             run_info.best_file = Some(fname);
@@ -536,6 +530,64 @@ pub fn run(o: &Options) -> Result<(), CliError> {
         ));
     }
     Ok(())
+}
+
+/// What a scenario optimizes: a simulation, or the mimic fit of the study's first step.
+pub enum Problem {
+    Simulation(Box<Objective>),
+    Mimic(Box<crate::mimic::MimicObjective>),
+}
+
+impl Problem {
+    /// The parameter space, in creation order.
+    pub fn space(&self) -> &[optim::ParInfo] {
+        match self {
+            Problem::Simulation(o) => &o.space,
+            Problem::Mimic(m) => &m.space,
+        }
+    }
+
+    /// The fitness of one point (lower is better).
+    pub fn fitness(&self, x: &[f64]) -> Result<f64, CliError> {
+        match self {
+            Problem::Simulation(o) => o.evaluate(x).map(|e| e.fitness),
+            Problem::Mimic(m) => m.evaluate(x),
+        }
+    }
+
+    /// Entries a best `.par` gets beyond the space: the mimic's least-squares weights.
+    pub fn extra_par_entries(&self, x: &[f64]) -> Result<Vec<optim::ParEntry>, CliError> {
+        match self {
+            Problem::Simulation(_) => Ok(Vec::new()),
+            Problem::Mimic(m) => m.weight_entries(x),
+        }
+    }
+}
+
+/// Loads a scenario and what it optimizes (a `MimicObjective` or a `SimulationObjective`).
+pub fn load_problem(path: &Path) -> Result<(Scenario, Problem), CliError> {
+    let root = zml::parse_file(path).map_err(|e| CliError::bad_input(e.to_string()))?;
+    if crate::mimic::is_mimic(&root) {
+        let (scn, m) = crate::mimic::from_root(path, root)?;
+        return Ok((scn, Problem::Mimic(Box::new(m))));
+    }
+    let scn = Scenario::from_root(path, root)?;
+    let o = Objective::new(scn.clone())?;
+    Ok((scn, Problem::Simulation(Box::new(o))))
+}
+
+/// The process's Ctrl-C flag: the handler is registered once, so that every run of one
+/// process (the stages of `cpg-walk study`, tests) sees the interrupt.
+pub fn interrupt_flag() -> Arc<AtomicBool> {
+    static FLAG: std::sync::OnceLock<Arc<AtomicBool>> = std::sync::OnceLock::new();
+    FLAG.get_or_init(|| {
+        let f = Arc::new(AtomicBool::new(false));
+        let g = f.clone();
+        // Another handler already registered (e.g. by a host program) is not worth failing for.
+        let _ = ctrlc::set_handler(move || g.store(true, Ordering::SeqCst));
+        f
+    })
+    .clone()
 }
 
 /// Name of SCONE's per-generation text log in a results folder.

@@ -1,0 +1,311 @@
+//! The study pipeline (issue 8): the mimic objective, `cpg-walk study --quick`, and the
+//! free-parameter counts of the study's scenarios (Table II, §3.7.2, §3.8).
+
+use assert_cmd::Command;
+use cli::mimic;
+use cli::objective::Objective;
+use cli::scenario::Scenario;
+use cli::study;
+use optim::{ParEntry, ParFile};
+use serde_json::Value;
+use std::path::{Path, PathBuf};
+
+fn root() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
+}
+
+fn study_dir() -> PathBuf {
+    root().join("models/study")
+}
+
+fn bin() -> Command {
+    let mut c = Command::cargo_bin("cpg-walk").unwrap();
+    c.current_dir(root());
+    c
+}
+
+fn optimize_json(scenario: &Path, out: &Path, threads: &str) -> Value {
+    let o = bin()
+        .args(["optimize", "--json", "--threads", threads, "--out"])
+        .arg(out)
+        .arg(scenario)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
+#[test]
+fn mimic_objective_fits_and_improves_and_writes_weights() {
+    let scn = root().join("tests/data/tiny-mimic.scone");
+    let (s, m) = mimic::load(&scn).unwrap();
+    assert_eq!(s.optimizer.lambda, Some(6));
+    // UBG, free = mimic: neuron dynamics 24 + coupling 12 + TA length offset (§3.7.2).
+    assert_eq!(m.space.len(), 37);
+    assert!(m.space.iter().all(|p| p.std > 0.0));
+    // 2 s at 5 ms, one step lost to pairing sensors with the excitations computed from them.
+    assert_eq!(m.frames.len(), m.targets.len());
+    assert!((395..=400).contains(&m.frames.len()), "{}", m.frames.len());
+    assert!(!m.reference.fell);
+    // Reference stride frequency: half the reflex gait's step frequency.
+    assert!((m.settings.reference_frequency - 0.5 * m.reference.step_frequency_hz).abs() < 1e-12);
+    let means = m.means();
+    let fit = m.fit(&means).unwrap();
+    assert!(fit.rmse.is_finite() && fit.rmse > 0.0, "{}", fit.rmse);
+    assert!(fit.cost >= fit.rmse);
+    let f0 = m.evaluate(&means).unwrap();
+    assert_eq!(f0, m.evaluate(&means).unwrap(), "deterministic");
+    // Weights for every motor/reflex/vestibular term not in the space, each with a std > 0
+    // (so that the full step's init leaves them free).
+    let w = m.weight_entries(&means).unwrap();
+    assert!(w.len() >= 40, "{}", w.len());
+    assert!(w.iter().all(|e| e.std > 0.0 && e.value.is_finite()));
+    assert!(w.iter().any(|e| e.name == "ST.hamstrings.Ib"));
+
+    // A few generations of CMA-ES improve on the generation-0 best; threads do not matter.
+    let tmp = tempfile::tempdir().unwrap();
+    let a = optimize_json(&scn, &tmp.path().join("a"), "2");
+    let best = a["best_fitness"].as_f64().unwrap();
+    assert!(best.is_finite());
+    let first = std::fs::read_dir(tmp.path().join("a"))
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .filter(|n| n.starts_with("0000_"))
+        .collect::<Vec<_>>();
+    assert_eq!(first.len(), 1);
+    let f_gen0: f64 = first[0]
+        .trim_start_matches("0000_")
+        .trim_end_matches(".par")
+        .parse()
+        .unwrap();
+    assert!(best < f_gen0, "best {best} vs generation 0 {f_gen0}");
+    let b = optimize_json(&scn, &tmp.path().join("b"), "1");
+    let pa = PathBuf::from(a["best_par"].as_str().unwrap());
+    let pb = PathBuf::from(b["best_par"].as_str().unwrap());
+    assert_eq!(
+        std::fs::read_to_string(&pa).unwrap(),
+        std::fs::read_to_string(&pb).unwrap()
+    );
+    // The written .par holds the 37 optimized parameters and the fitted weights, which
+    // reproduce the fit of its value column.
+    let par = ParFile::read(&pa).unwrap();
+    assert_eq!(par.entries.len(), 37 + w.len());
+    let vals = par.values_for(&m.space);
+    let fit = m.fit(&vals).unwrap();
+    for (name, wt) in &fit.weights {
+        let e = par.entries.iter().find(|e| &e.name == name);
+        if m.space.iter().any(|p| &p.name == name) {
+            continue;
+        }
+        let e = e.unwrap_or_else(|| panic!("{name} missing from the .par"));
+        assert!((e.value - wt).abs() <= 1e-7 * wt.abs().max(1.0), "{name}");
+    }
+    assert!((fit.cost - best).abs() < 1e-9 * best.max(1.0));
+}
+
+#[test]
+fn bad_mimic_scenario_exits_2_with_file_and_line() {
+    let tmp = tempfile::tempdir().unwrap();
+    let p = tmp.path().join("bad.scone");
+    let text = std::fs::read_to_string(root().join("tests/data/tiny-mimic.scone"))
+        .unwrap()
+        .replace("duration = 2", "duration = -1")
+        .replace("../../models", &root().join("models").display().to_string());
+    std::fs::write(&p, text).unwrap();
+    let o = bin()
+        .args(["optimize", "--out"])
+        .arg(tmp.path().join("o"))
+        .arg(&p)
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("bad.scone:") && err.contains("duration"),
+        "{err}"
+    );
+}
+
+/// Writes `<dir>/<name>` with every parameter of `space` (value = mean, the spec's std).
+fn fake_par(dir: &Path, name: &str, space: &[optim::ParInfo]) {
+    let par = ParFile {
+        entries: space
+            .iter()
+            .map(|p| ParEntry {
+                name: p.name.clone(),
+                value: p.mean,
+                mean: p.mean,
+                std: p.std,
+            })
+            .collect(),
+    };
+    par.write(dir.join(name)).unwrap();
+}
+
+#[test]
+fn study_scenarios_have_the_papers_free_parameter_counts() {
+    // Table II / §3.7.2 / §3.8: mimic, full, step 1–3.
+    for (ctrl, counts) in [("ubg", [37, 83, 6, 24, 36]), ("tlu", [59, 105, 10, 40, 58])] {
+        let tmp = tempfile::tempdir().unwrap();
+        let out = tmp.path();
+        let prefixes = vec![ctrl.to_string()];
+        let prep = |stage: &str| {
+            let dst = out.join(format!("{ctrl}-{stage}.scone"));
+            study::prepare_scenario(
+                &study_dir().join(format!("{ctrl}-{stage}.scone")),
+                &dst,
+                out,
+                &prefixes,
+                false,
+            )
+            .unwrap();
+            dst
+        };
+        let mimic = prep("mimic");
+        let (_, m) = mimic::load(&mimic).unwrap();
+        assert_eq!(m.space.len(), counts[0], "{ctrl} mimic");
+        // Stand-ins for the earlier stages' results, every parameter free.
+        let full = prep("full");
+        let space = Objective::new(Scenario::load(&full).unwrap())
+            .unwrap()
+            .space;
+        fake_par(out, &format!("{ctrl}-mimic.par"), &space);
+        fake_par(out, &format!("{ctrl}-two-step.par"), &space);
+        assert_eq!(
+            study::free_parameter_count(&full).unwrap(),
+            counts[1],
+            "{ctrl} full"
+        );
+        for (i, st) in ["step1", "step2", "step3"].iter().enumerate() {
+            let p = prep(st);
+            assert_eq!(
+                study::free_parameter_count(&p).unwrap(),
+                counts[2 + i],
+                "{ctrl} {st}"
+            );
+        }
+        // The reflex controller stays locked at the reference gait's values.
+        let init = study::initial_space(&full).unwrap();
+        let gh = ParFile::read(root().join("models/gh2010-h0918v3.par")).unwrap();
+        for e in &gh.entries {
+            let p = init.iter().find(|p| p.name == e.name).unwrap();
+            assert_eq!((p.mean, p.std), (e.value, 0.0), "{}", e.name);
+        }
+    }
+}
+
+#[test]
+fn quick_study_runs_the_pipeline_and_resumes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("study");
+    let run = || {
+        bin()
+            .args(["study", "--quick", "--controller", "ubg", "--threads", "2"])
+            .arg("--out")
+            .arg(&out)
+            .arg("--scenarios")
+            .arg(study_dir())
+            .output()
+            .unwrap()
+    };
+    let o = run();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in [
+        "ubg-mimic.par",
+        "ubg-two-step.par",
+        "ubg-two-step.scone",
+        "ubg-step1.par",
+        "ubg-step2.par",
+        "ubg-step3.par",
+        "ubg-step3.scone",
+        "study.json",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let st: Value =
+        serde_json::from_slice(&std::fs::read(out.join("study.json")).unwrap()).unwrap();
+    let u = &st["controllers"]["ubg"];
+    for s in study::STAGES {
+        assert_eq!(u[s]["done"], Value::Bool(true), "{s}");
+        assert!(u[s]["wall_time_s"].as_f64().unwrap() >= 0.0, "{s}");
+    }
+    for (s, n) in [
+        ("mimic", 37),
+        ("full", 83),
+        ("step1", 6),
+        ("step2", 24),
+        ("step3", 36),
+    ] {
+        assert_eq!(u[s]["free_parameters"].as_u64(), Some(n), "{s}");
+    }
+    let r = &u["robustness"];
+    assert_eq!(
+        r["switch_times_s"].as_array().unwrap().len(),
+        study::N_SWITCH
+    );
+    let walking = r["walking"].as_u64().unwrap();
+    assert!(walking <= study::N_SWITCH as u64);
+    assert_eq!(
+        r["robust"],
+        Value::Bool(walking >= study::MIN_ROBUST as u64)
+    );
+    assert!(u["mimic"]["rmse"].as_f64().unwrap().is_finite());
+    // The two-step .par is the robustness stage's choice, a full-step generation file.
+    let sel = PathBuf::from(r["selected"].as_str().unwrap());
+    assert_eq!(
+        std::fs::read(&sel).unwrap(),
+        std::fs::read(out.join("ubg-two-step.par")).unwrap()
+    );
+    // The mimic .par holds the weights and started the full step.
+    let mp = ParFile::read(out.join("ubg-mimic.par")).unwrap();
+    assert!(mp.entries.iter().any(|e| e.name == "ST.vasti.Ib"));
+    // Velocity steps keep everything but their free set at the two-step values.
+    let two = ParFile::read(out.join("ubg-two-step.par")).unwrap();
+    let s1 = ParFile::read(out.join("ubg-step1.par")).unwrap();
+    for e in &s1.entries {
+        let t = two.entries.iter().find(|x| x.name == e.name).unwrap();
+        if !e.name.ends_with(".s0") {
+            assert_eq!(e.value, t.value, "{}", e.name);
+        }
+    }
+    // Resume: everything is done, nothing changes.
+    let before = std::fs::read(out.join("ubg-step3.par")).unwrap();
+    let o = run();
+    assert!(o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("ubg step3: done, skipped"), "{err}");
+    assert_eq!(before, std::fs::read(out.join("ubg-step3.par")).unwrap());
+    // An unfinished stage (not marked done) resumes from its run's checkpoint instead of
+    // starting over: same generations, same result.
+    let hist = out.join("runs/ubg-step3/history.txt");
+    let h0 = std::fs::read_to_string(&hist).unwrap();
+    let mut st = st;
+    st["controllers"]["ubg"]["step3"] = serde_json::json!({});
+    std::fs::write(out.join("study.json"), serde_json::to_vec(&st).unwrap()).unwrap();
+    std::fs::remove_file(out.join("ubg-step3.par")).unwrap();
+    let o = run();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("ubg step2: done, skipped"), "{err}");
+    assert!(!err.contains("ubg step3: done, skipped"), "{err}");
+    assert_eq!(before, std::fs::read(out.join("ubg-step3.par")).unwrap());
+    assert_eq!(h0, std::fs::read_to_string(&hist).unwrap());
+    let st: Value =
+        serde_json::from_slice(&std::fs::read(out.join("study.json")).unwrap()).unwrap();
+    assert_eq!(st["controllers"]["ubg"]["step3"]["done"], Value::Bool(true));
+}
+
+#[test]
+fn study_with_unknown_controller_exits_2() {
+    let tmp = tempfile::tempdir().unwrap();
+    let o = bin()
+        .args(["study", "--quick", "--controller", "xyz", "--out"])
+        .arg(tmp.path())
+        .arg("--scenarios")
+        .arg(study_dir())
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("xyz-mimic.scone"));
+}
