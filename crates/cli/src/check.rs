@@ -7,9 +7,7 @@
 
 use crate::error::CliError;
 use crate::measures::{self, MuscleSample, StepInput};
-use crate::objective::Objective;
 use crate::optimize;
-use crate::scenario::Scenario;
 use std::path::{Path, PathBuf};
 
 /// The bundled model used to check controller, measure and state files on their own.
@@ -56,13 +54,19 @@ pub fn check_file(path: &Path) -> Result<String, CliError> {
             let root = zml::parse_file(path).map_err(bad)?;
             let keys: Vec<&str> = root.children.iter().map(|c| c.key.as_str()).collect();
             if keys.iter().any(|k| k.ends_with("Optimizer")) {
-                let scn = Scenario::load(path)?;
+                // Simulation and mimic objectives alike (`MimicObjective`, study §3.7.2).
+                let (scn, problem) = optimize::load_problem(path)?;
                 for w in &scn.warnings {
                     eprintln!("warning: {w}");
                 }
-                let obj = Objective::new(scn)?;
-                let free = obj.space.iter().filter(|p| p.std > 0.0).count();
-                return Ok(format!("scenario: {free} free parameters"));
+                let n = problem.space().len();
+                let free = optimize::initial_space(path)?
+                    .iter()
+                    .filter(|p| p.std > 0.0)
+                    .count();
+                return Ok(format!(
+                    "scenario: {n} parameters, {free} free after its init files"
+                ));
             }
             let model = plant::Model::from_file(default_model_path()).map_err(bad)?;
             if keys.iter().any(|k| neuro::CONTROLLER_KEYS.contains(k)) {

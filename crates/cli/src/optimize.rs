@@ -11,7 +11,7 @@ use crate::error::{io, CliError};
 use crate::log::{self, McapLog};
 use crate::objective::Objective;
 use crate::scenario::Scenario;
-use optim::{Cma, CmaSettings, ParFile, ParInit, StopSettings};
+use optim::{Cma, CmaSettings, ParFile, ParInfo, ParInit, StopSettings};
 use rayon::prelude::*;
 use serde_json::json;
 use std::io::IsTerminal;
@@ -217,41 +217,11 @@ pub fn run(o: &Options) -> Result<(), CliError> {
         std::fs::create_dir_all(&out).map_err(|e| io(&out, e))?;
         let mut infos = objective.space().to_vec();
         // SCONE `init` blocks (or `--init PAR`) seed the parameter means and stds (§4.1).
-        let inits: Vec<(ParInit, PathBuf)> = match &o.init {
+        let inits = match &o.init {
             Some(p) => vec![(ParInit::default(), p.clone())],
-            None => {
-                let mut v: Vec<(ParInit, PathBuf)> = scn
-                    .optimizer
-                    .init
-                    .iter()
-                    .map(|i| (i.par_init(), scn.resolve(&i.file)))
-                    .collect();
-                if let (Some(f), true) = (
-                    &scn.optimizer.init_file,
-                    scn.optimizer.use_init_file.unwrap_or(true),
-                ) {
-                    v.push((
-                        ParInit {
-                            std_factor: scn.optimizer.init_file_std_factor.unwrap_or(1.0),
-                            std_offset: scn.optimizer.init_file_std_offset.unwrap_or(0.0),
-                            use_std: scn.optimizer.use_init_file_std.unwrap_or(true),
-                            use_best_as_mean: scn
-                                .optimizer
-                                .use_init_file_best_as_mean
-                                .unwrap_or(false),
-                            ..ParInit::default()
-                        },
-                        scn.resolve(f),
-                    ));
-                }
-                v
-            }
+            None => scenario_inits(&scn),
         };
-        for (init, path) in &inits {
-            let par = read_par(path)?;
-            optim::apply_par(&mut infos, &par, init)
-                .map_err(|e| CliError::bad_input(format!("{}: {}", path.display(), par_err(e))))?;
-        }
+        apply_inits(&mut infos, &inits)?;
         write_config(&scn, &out)?;
         let mut stop = StopSettings::scone();
         stop.max_generations = None; // enforced here, so that --resume may extend a run
@@ -565,6 +535,51 @@ impl Problem {
 }
 
 /// Loads a scenario and what it optimizes (a `MimicObjective` or a `SimulationObjective`).
+/// The scenario's SCONE `init` blocks, then its legacy `init_file` (§4.1), in that order.
+pub fn scenario_inits(scn: &Scenario) -> Vec<(ParInit, PathBuf)> {
+    let mut v: Vec<(ParInit, PathBuf)> = scn
+        .optimizer
+        .init
+        .iter()
+        .map(|i| (i.par_init(), scn.resolve(&i.file)))
+        .collect();
+    if let (Some(f), true) = (
+        &scn.optimizer.init_file,
+        scn.optimizer.use_init_file.unwrap_or(true),
+    ) {
+        v.push((
+            ParInit {
+                std_factor: scn.optimizer.init_file_std_factor.unwrap_or(1.0),
+                std_offset: scn.optimizer.init_file_std_offset.unwrap_or(0.0),
+                use_std: scn.optimizer.use_init_file_std.unwrap_or(true),
+                use_best_as_mean: scn.optimizer.use_init_file_best_as_mean.unwrap_or(false),
+                ..ParInit::default()
+            },
+            scn.resolve(f),
+        ));
+    }
+    v
+}
+
+/// Seeds the parameter means and stds of `infos` from `inits`, in order (SCONE §4.1).
+pub fn apply_inits(infos: &mut [ParInfo], inits: &[(ParInit, PathBuf)]) -> Result<(), CliError> {
+    for (init, path) in inits {
+        let par = read_par(path)?;
+        optim::apply_par(infos, &par, init)
+            .map_err(|e| CliError::bad_input(format!("{}: {}", path.display(), par_err(e))))?;
+    }
+    Ok(())
+}
+
+/// The parameter space a scenario's optimization starts from: registered by the
+/// objective, then seeded by the scenario's `init` blocks.
+pub fn initial_space(path: &Path) -> Result<Vec<ParInfo>, CliError> {
+    let (scn, problem) = load_problem(path)?;
+    let mut infos = problem.space().to_vec();
+    apply_inits(&mut infos, &scenario_inits(&scn))?;
+    Ok(infos)
+}
+
 pub fn load_problem(path: &Path) -> Result<(Scenario, Problem), CliError> {
     let root = zml::parse_file(path).map_err(|e| CliError::bad_input(e.to_string()))?;
     if crate::mimic::is_mimic(&root) {

@@ -188,16 +188,7 @@ pub fn prepare_scenario(
 
 /// The parameter space of a scenario after its `init` blocks (as `optimize` starts it).
 pub fn initial_space(scenario: &Path) -> Result<Vec<optim::ParInfo>, CliError> {
-    let (scn, problem) = optimize::load_problem(scenario)?;
-    let mut infos = problem.space().to_vec();
-    for i in &scn.optimizer.init {
-        let path = scn.resolve(&i.file);
-        let par = optimize::read_par(&path)?;
-        optim::apply_par(&mut infos, &par, &i.par_init()).map_err(|e| {
-            CliError::bad_input(format!("{}: {}", path.display(), optimize::par_err(e)))
-        })?;
-    }
-    Ok(infos)
+    optimize::initial_space(scenario)
 }
 
 /// Number of free (std > 0) parameters of a scenario after its `init` blocks.
