@@ -327,11 +327,7 @@ impl CpgController {
                 "auto_std_minimum",
             ],
         )?;
-        let saved = ctx.auto;
-        ctx.read_auto_std(node)?;
-        let r = Self::build_inner(node, info, ctx);
-        ctx.auto = saved;
-        r
+        ctx.with_auto_std(node, |ctx| Self::build_inner(node, info, ctx))
     }
 
     fn build_inner(node: &Node, info: &ModelInfo, ctx: &mut ParCtx) -> zml::Result<Self> {

@@ -185,11 +185,7 @@ impl GaitStateController {
                 "ConditionalControllers",
             ],
         )?;
-        let saved_auto = ctx.auto;
-        ctx.read_auto_std(node)?;
-        let r = Self::build_inner(node, info, ctx);
-        ctx.auto = saved_auto;
-        r
+        ctx.with_auto_std(node, |ctx| Self::build_inner(node, info, ctx))
     }
 
     fn build_inner(node: &Node, info: &ModelInfo, ctx: &mut ParCtx) -> zml::Result<Self> {

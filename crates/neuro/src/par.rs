@@ -45,6 +45,21 @@ impl<'a> ParCtx<'a> {
         Ok(())
     }
 
+    /// Runs `build` under the `auto_std_*` of `node` (read with [`ParCtx::read_auto_std`],
+    /// on top of the current values), then restores the caller's values. An error reading
+    /// them returns at once, as the whole build fails then.
+    pub fn with_auto_std<T>(
+        &mut self,
+        node: &Node,
+        build: impl FnOnce(&mut Self) -> zml::Result<T>,
+    ) -> zml::Result<T> {
+        let saved = self.auto;
+        self.read_auto_std(node)?;
+        let r = build(self);
+        self.auto = saved;
+        r
+    }
+
     /// The value of parameter `<prefix><name>` written as `spec`; errors are located at `at`.
     pub fn get_spec(&mut self, at: &Node, name: &str, spec: &str) -> zml::Result<f64> {
         let full = format!("{}{}", self.prefix, name);

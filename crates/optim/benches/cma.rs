@@ -2,8 +2,8 @@
 //! eigendecomposition) at n = 10 and at the study's size n = 105, λ = 10.
 
 use criterion::{criterion_group, criterion_main, Criterion};
-use optim::bench::noise_fitness;
-use optim::{Cma, CmaSettings, ParInfo, StopSettings};
+use optim::bench::{benchmark_stop_settings, noise_generation};
+use optim::{Cma, CmaSettings, ParInfo};
 
 fn generation(c: &mut Criterion) {
     for (n, lambda) in [(10usize, 10usize), (105, 10)] {
@@ -16,29 +16,15 @@ fn generation(c: &mut Criterion) {
                 max: 10.0,
             })
             .collect();
-        let stop = StopSettings {
-            max_generations: None,
-            flat_fitness_epsilon: None,
-            tol_x: None,
-            max_condition: None,
-            ..Default::default()
-        };
         let settings = CmaSettings {
             lambda: Some(lambda),
-            stop,
+            stop: benchmark_stop_settings(),
             ..Default::default()
         };
         let mut cma = Cma::new(&infos, settings).unwrap();
         let mut fit = vec![0.0; lambda];
         c.bench_function(&format!("ask+tell n={n} lambda={lambda}"), |b| {
-            b.iter(|| {
-                let g = cma.generation();
-                cma.ask();
-                for (i, f) in fit.iter_mut().enumerate() {
-                    *f = noise_fitness(g, i);
-                }
-                cma.tell(&fit).unwrap();
-            })
+            b.iter(|| noise_generation(&mut cma, &mut fit).unwrap())
         });
     }
 }

@@ -49,39 +49,24 @@ pub fn update_cost_with(
             max: 10.0,
         })
         .collect();
-    let stop = StopSettings {
-        max_generations: None,
-        flat_fitness_epsilon: None,
-        tol_x: None,
-        max_condition: None,
-        ..StopSettings::default()
-    };
     let mut cma = Cma::new(
         &infos,
         CmaSettings {
             lambda: Some(lambda),
             seed: 1,
-            stop,
+            stop: benchmark_stop_settings(),
             eigen_lazy_factor,
             ..CmaSettings::default()
         },
     )?;
     let mut fitness = vec![0.0; lambda];
-    let mut step = |cma: &mut Cma| -> Result<()> {
-        let g = cma.generation();
-        cma.ask();
-        for (i, f) in fitness.iter_mut().enumerate() {
-            *f = noise_fitness(g, i);
-        }
-        cma.tell(&fitness)
-    };
     for _ in 0..20 {
-        step(&mut cma)?;
+        noise_generation(&mut cma, &mut fitness)?;
     }
     let eig0 = cma.eigen_count();
     let t = Instant::now();
     for _ in 0..generations {
-        step(&mut cma)?;
+        noise_generation(&mut cma, &mut fitness)?;
     }
     let us_per_generation = t.elapsed().as_secs_f64() * 1e6 / generations.max(1) as f64;
     let reps = 5;
@@ -100,6 +85,30 @@ pub fn update_cost_with(
         eigendecompositions: cma.eigen_count() - eig0,
         us_per_eigendecomposition,
     })
+}
+
+/// Stop settings for timing runs: the generation limit and the flat-fitness, tol_x and
+/// condition stops off, so a benchmark runs as many generations as it asks for; the rest
+/// as [`StopSettings::default`].
+pub fn benchmark_stop_settings() -> StopSettings {
+    StopSettings {
+        max_generations: None,
+        flat_fitness_epsilon: None,
+        tol_x: None,
+        max_condition: None,
+        ..StopSettings::default()
+    }
+}
+
+/// One generation (ask + tell) of `cma` under [`noise_fitness`]: candidate i of generation
+/// g scores `noise_fitness(g, i)`; `fitness` is the buffer, one slot per candidate (λ).
+pub fn noise_generation(cma: &mut Cma, fitness: &mut [f64]) -> Result<()> {
+    let g = cma.generation();
+    cma.ask();
+    for (i, f) in fitness.iter_mut().enumerate() {
+        *f = noise_fitness(g, i);
+    }
+    cma.tell(fitness)
 }
 
 /// A fixed pseudo-random fitness in [0, 1) for candidate `i` of generation `g`: the
