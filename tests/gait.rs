@@ -83,3 +83,38 @@ fn scones_own_rs2_solution_is_replayed_unchanged() {
     assert_eq!(s["fell"], Value::Bool(true));
     assert!((1.0..3.0).contains(&d), "walked {d} s");
 }
+
+/// Relative difference of `a` from `b`.
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs().max(1e-12)
+}
+
+#[test]
+fn committed_study_solutions_walk_as_recorded() {
+    // Issue 8: every final solution of the study run (two-step and the three velocity
+    // steps, UBG and TLU) replays from models/study/ and walks 20 s with the recorded
+    // velocity, step frequency and step length (models/study/results/study-summary.json).
+    let text =
+        std::fs::read_to_string(root().join("models/study/results/study-summary.json")).unwrap();
+    let summary: Value = serde_json::from_str(&text).unwrap();
+    let mut checked = 0;
+    for st in summary["stages"].as_array().unwrap() {
+        let Some(scn) = st["scenario"].as_str() else {
+            continue;
+        };
+        let par = format!("models/study/{}", st["par"].as_str().unwrap());
+        let s = replay(&par, &format!("models/study/{scn}"));
+        let want = &st["summary"];
+        assert_eq!(s["fell"], Value::Bool(false), "{par} fell: {s}");
+        assert!((num(&s, "duration_s") - 20.0).abs() < 1e-6, "{par}: {s}");
+        for k in ["velocity_mps", "step_frequency_hz", "step_length_m"] {
+            let (got, exp) = (num(&s, k), num(want, k));
+            assert!(rel(got, exp) < 0.01, "{par}: {k} {got} vs recorded {exp}");
+        }
+        checked += 1;
+    }
+    assert_eq!(
+        checked, 8,
+        "two-step + 3 velocity steps for each of UBG and TLU"
+    );
+}
