@@ -122,7 +122,8 @@ fn energy_conserved_without_contact_damping_limits() {
         "symplectic Euler h={} s, g=0: max relative energy error over 2 s = {max_rel:.3e}",
         m0.settings.substep
     );
-    assert!(max_rel <= 1e-2, "symplectic Euler energy error {max_rel:e}");
+    // Measured 1.6e-4 at the default 1 ms substep; a wrong integration order shows as drift.
+    assert!(max_rel <= 1e-3, "symplectic Euler energy error {max_rel:e}");
 }
 
 #[test]
