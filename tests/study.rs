@@ -186,7 +186,7 @@ fn study_scenarios_have_the_papers_free_parameter_counts() {
             );
         }
         // The reflex controller stays locked at the reference gait's values.
-        let init = study::initial_space(&full).unwrap();
+        let init = cli::optimize::initial_space(&full).unwrap();
         let gh = ParFile::read(root().join("models/gh2010-h0918v3.par")).unwrap();
         for e in &gh.entries {
             let p = init.iter().find(|p| p.name == e.name).unwrap();

@@ -310,7 +310,7 @@ impl Objective {
             let inp = step_input(&state, &data);
             let inp = StepInput { t: t1, ..inp };
             let stop = measure.update(&inp);
-            wang.add(t1, &inp);
+            wang.add(t1, &inp)?;
             let hs = strikes.update(t1, &data, bw);
             if let Some(o) = observer.as_deref_mut() {
                 o.frame(&Frame {
@@ -420,8 +420,8 @@ pub fn fill_sensors(
 struct WangTotal {
     muscles: Vec<muscle::Wang2012Muscle>,
     total_mass: f64,
-    energy: f64,
-    prev: Option<(f64, f64)>,
+    /// Trapezoidal integral of the rate over the control steps [J].
+    energy: muscle::EffortStatistic,
 }
 
 impl WangTotal {
@@ -442,21 +442,17 @@ impl WangTotal {
                 .collect::<Result<_, _>>()
                 .expect("validated model muscles and SCONE's default constants"),
             total_mass: m.total_mass,
-            energy: 0.0,
-            prev: None,
+            energy: muscle::EffortStatistic::new(),
         }
     }
-    fn add(&mut self, t: f64, inp: &StepInput) {
+    fn add(&mut self, t: f64, inp: &StepInput) -> Result<(), CliError> {
         let r = muscle::wang2012_model_rate(self.total_mass, &self.muscles, inp.muscles);
-        if let Some((tp, rp)) = self.prev {
-            self.energy += (t - tp) * 0.5 * (r + rp);
-        }
-        self.prev = Some((t, r));
+        self.energy.add_sample(t, r).map_err(CliError::runtime)
     }
     /// [J/(kg·m)]; 0 without forward progress.
     fn cot(&self, dist: f64, mass: f64) -> f64 {
         if dist > 1e-6 {
-            self.energy / (mass * dist)
+            self.energy.total() / (mass * dist)
         } else {
             0.0
         }

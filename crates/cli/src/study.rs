@@ -186,14 +186,9 @@ pub fn prepare_scenario(
     std::fs::write(dst, text).map_err(|e| io(dst, e))
 }
 
-/// The parameter space of a scenario after its `init` blocks (as `optimize` starts it).
-pub fn initial_space(scenario: &Path) -> Result<Vec<optim::ParInfo>, CliError> {
-    optimize::initial_space(scenario)
-}
-
 /// Number of free (std > 0) parameters of a scenario after its `init` blocks.
 pub fn free_parameter_count(scenario: &Path) -> Result<usize, CliError> {
-    Ok(initial_space(scenario)?
+    Ok(optimize::initial_space(scenario)?
         .iter()
         .filter(|p| p.std > 0.0)
         .count())

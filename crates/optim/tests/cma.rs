@@ -8,6 +8,18 @@ use optim::{
 use std::ops::ControlFlow;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
+/// A default-settings CMA-ES over `p` with the stop rules `stop`.
+fn with_stop(p: &[ParInfo], stop: StopSettings) -> Cma {
+    Cma::new(
+        p,
+        CmaSettings {
+            stop,
+            ..CmaSettings::default()
+        },
+    )
+    .unwrap()
+}
+
 fn infos(n: usize, mean: f64, std: f64, min: f64, max: f64) -> Vec<ParInfo> {
     (0..n)
         .map(|i| ParInfo {
@@ -271,14 +283,7 @@ fn failed_and_panicking_evaluations_are_bad_fitness() {
         max_failures: Some(0),
         ..StopSettings::default()
     };
-    let mut cma = Cma::new(
-        &p,
-        CmaSettings {
-            stop,
-            ..CmaSettings::default()
-        },
-    )
-    .unwrap();
+    let mut cma = with_stop(&p, stop);
     let res = minimize(&mut cma, |_| f64::NAN, |_| ControlFlow::Continue(())).unwrap();
     assert_eq!(res.generations, 1);
     assert!(
@@ -362,14 +367,7 @@ fn min_progress_trend_is_reported() {
         max_generations: Some(40),
         ..StopSettings::default()
     };
-    let mut cma = Cma::new(
-        &p,
-        CmaSettings {
-            stop,
-            ..CmaSettings::default()
-        },
-    )
-    .unwrap();
+    let mut cma = with_stop(&p, stop);
     minimize(&mut cma, sphere, |c| {
         assert_eq!(c.progress().is_some(), c.generation() >= 20);
         ControlFlow::Continue(())
