@@ -195,6 +195,13 @@ impl SimulationObjective {
         let config = scenario.simulation()?.clone();
         let mcfg = &config.model;
         let mut model = plant::Model::from_file(&mcfg.model_file)?;
+        // A Hyfydy model integrates with error control unless its scenario names an
+        // integrator: SCONE's every Hyfydy configuration uses `error_control_integrator_psem
+        // { accuracy = 0.01 }`, and the fixed 1 ms step's error (17.7 mm pelvis RMS over 1 s,
+        // models/SOURCE.md) is large enough that gaits optimized with it walk by it.
+        if config.model_key == "ModelHyfydy" {
+            model.settings.integrator = plant::ERROR_CONTROL_DEFAULT;
+        }
         model.apply_hfd_config(&config.engine)?;
         // SCONE ignores state-file entries the model lacks (H0918 states on H0914), warning.
         let mut state_warnings = Vec::new();
