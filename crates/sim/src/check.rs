@@ -114,6 +114,7 @@ pub fn check_file(path: &Path, overrides: &[Override], model: &Path) -> Result<C
                     com_vel: [0.0; 2],
                     foot_pos: [[0.0; 2]; 2],
                     grf: [[0.0; 2]; 2],
+                    cop: [[0.0; 2]; 2],
                     dof_pos: &q,
                     dof_vel: &q,
                     limit_torque: &q,

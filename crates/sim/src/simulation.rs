@@ -25,6 +25,8 @@ pub struct StepView<'a> {
     pub foot_pos: [[f64; 2]; 2],
     /// Ground reaction force per leg (x, y) [N].
     pub grf: [[f64; 2]; 2],
+    /// Centre of pressure per leg (x, y) [m].
+    pub cop: [[f64; 2]; 2],
     /// DOF positions [rad | m].
     pub dof_pos: &'a [f64],
     /// DOF velocities [rad/s | m/s].
@@ -47,6 +49,7 @@ impl StepView<'_> {
                 [d.foot_pos[1].x, d.foot_pos[1].y],
             ],
             grf: [[d.grf[0].x, d.grf[0].y], [d.grf[1].x, d.grf[1].y]],
+            cop: [[d.cop[0].x, d.cop[0].y], [d.cop[1].x, d.cop[1].y]],
             dof_pos: s.q.as_slice(),
             dof_vel: s.qd.as_slice(),
             limit_torque: d.limit_torque.as_slice(),

@@ -10,6 +10,8 @@
 //! - [`dof`]: `DofMeasure`, range penalties on position / velocity / acceleration / limit
 //!   torque (§3.4);
 //! - [`reaction_force`]: `ReactionForceMeasure`, a range penalty on the GRF in BW (§3.5);
+//! - [`step`]: `StepMeasure`, range penalties on stride length / duration / velocity per gait
+//!   cycle (scone-core);
 //! - [`periodicity`]: `PeriodicityMeasure`, the CPG's feedback-free periodicity (§3.7.1);
 //! - [`composite`]: `CompositeMeasure`, a weighted sum, optionally one copy per side.
 //!
@@ -25,6 +27,7 @@ pub mod gait;
 pub mod periodicity;
 pub mod reaction_force;
 pub mod statistic;
+pub mod step;
 
 pub use common::Common;
 pub use statistic::{Mode, RangePenalty, Statistic};
@@ -102,6 +105,7 @@ enum SpecKind {
     Effort(effort::EffortSettings),
     Dof(Box<dof::Dof>),
     ReactionForce(reaction_force::Grf),
+    Step(Box<step::Step>),
     Periodicity(periodicity::PeriodicitySpec),
     Composite(Vec<MeasureSpec>),
 }
@@ -116,6 +120,7 @@ pub const REGISTRY: &[(&str, ParseFnBox)] = &[
     ("EffortMeasure", ParseFnBox(parse_effort)),
     ("DofMeasure", ParseFnBox(parse_dof)),
     ("ReactionForceMeasure", ParseFnBox(parse_grf)),
+    ("StepMeasure", ParseFnBox(parse_step)),
     ("PeriodicityMeasure", ParseFnBox(parse_periodicity)),
     ("CompositeMeasure", ParseFnBox(composite::parse)),
 ];
@@ -138,6 +143,12 @@ fn parse_grf(n: &Node, r: &Node, c: &ParseCtx) -> zml::Result<(SpecKind, String)
     Ok((
         SpecKind::ReactionForce(reaction_force::parse(n, r, c)?),
         "GRF".into(),
+    ))
+}
+fn parse_step(n: &Node, r: &Node, c: &ParseCtx) -> zml::Result<(SpecKind, String)> {
+    Ok((
+        SpecKind::Step(Box::new(step::parse(n, r, c)?)),
+        "Step".into(),
     ))
 }
 fn parse_periodicity(n: &Node, r: &Node, _: &ParseCtx) -> zml::Result<(SpecKind, String)> {
@@ -223,6 +234,7 @@ impl MeasureSpec {
             SpecKind::Effort(s) => Kind::Effort(effort::Effort::new(s, init)),
             SpecKind::Dof(d) => Kind::Dof(d.clone()),
             SpecKind::ReactionForce(g) => Kind::ReactionForce(g.clone()),
+            SpecKind::Step(g) => Kind::Step(g.clone()),
             SpecKind::Periodicity(p) => Kind::Fixed(p.penalty(cpg)?),
             SpecKind::Composite(kids) => Kind::Composite(
                 kids.iter()
@@ -252,6 +264,7 @@ enum Kind {
     Effort(effort::Effort),
     Dof(Box<dof::Dof>),
     ReactionForce(reaction_force::Grf),
+    Step(Box<step::Step>),
     /// A value fixed when the measure is instantiated (PeriodicityMeasure).
     Fixed(f64),
     Composite(Vec<Measure>),
@@ -280,6 +293,10 @@ impl Measure {
                 g.update(inp);
                 false
             }
+            Kind::Step(g) => {
+                g.update(inp);
+                false
+            }
             Kind::Fixed(_) => false,
             Kind::Composite(kids) => {
                 let mut stop = false;
@@ -298,6 +315,7 @@ impl Measure {
             Kind::Effort(e) => e.result(),
             Kind::Dof(d) => d.result(),
             Kind::ReactionForce(g) => g.result(),
+            Kind::Step(g) => g.result(),
             Kind::Fixed(v) => *v,
             Kind::Composite(kids) => kids.iter().map(|k| k.weighted(end)).sum(),
         }

@@ -59,6 +59,7 @@ impl Sample {
             com_vel: [0.0; 2],
             foot_pos: self.feet,
             grf: self.grf,
+            cop: self.feet,
             dof_pos: &self.q,
             dof_vel: &self.qd,
             limit_torque: &self.lim,
