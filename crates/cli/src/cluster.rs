@@ -178,10 +178,15 @@ pub fn study(a: StudyArgs, cancel: &AtomicBool) -> Result<()> {
         .scenarios
         .canonicalize()
         .map_err(|e| Error::input_in(&a.scenarios, e.to_string()))?;
-    let rp = RunPlan::study(
-        StudyPlan::paper(scenarios, controllers, a.quick, replicates),
-        &out,
-    )?;
+    if !a.nested_margin.is_finite() {
+        return Err(Error::input(format!(
+            "--nested-margin {}: expected a finite speed [m/s]",
+            a.nested_margin
+        )));
+    }
+    let mut sp = StudyPlan::paper(scenarios, controllers, a.quick, replicates);
+    sp.nested_margin_mps = a.nested_margin;
+    let rp = RunPlan::study(sp, &out)?;
     execute(&rp, &a.exec, a.threads, cancel)
 }
 

@@ -469,6 +469,7 @@ pub fn study(a: StudyArgs, cancel: &AtomicBool) -> Result<()> {
     o.threads = a.threads.unwrap_or(0);
     o.seed = a.seed;
     o.quick = a.quick;
+    o.nested_margin_mps = a.nested_margin;
     let mut p = Progress::default();
     let outcome = study::run(&o, cancel, |e| study_event(&mut p, e))?;
     match &outcome.report {
@@ -496,6 +497,16 @@ pub fn study_event(p: &mut Progress, e: study::StudyEvent) {
             "study: {controller} robustness: {} walks with {walking}/{} switch times",
             par.file_name().unwrap_or_default().to_string_lossy(),
             study::N_SWITCH
+        ),
+        E::Restart {
+            controller,
+            stage,
+            restart,
+            velocity_mps,
+            nested_mps,
+        } => eprintln!(
+            "study: {controller} {stage}: {velocity_mps:.3} m/s is below the nested step's \
+             {nested_mps:.3} m/s; restart {restart} (IPOP)"
         ),
         E::Finished {
             controller,

@@ -276,6 +276,15 @@ pub struct StudyArgs {
     /// Tiny settings for tests: 2 generations of λ = 4 per stage, 1.5 s simulations.
     #[arg(long)]
     pub quick: bool,
+    /// A velocity step restarts (at most twice, IPOP) until it is this much faster [m/s] than
+    /// the step nested in it (default 0: until it is not below it).
+    #[arg(
+        long,
+        value_name = "M/S",
+        default_value_t = 0.0,
+        allow_negative_numbers = true
+    )]
+    pub nested_margin: f64,
     /// Seeds A..B (inclusive): one study per seed in DIR/seed-S (run as stages of tasks).
     #[arg(long, value_name = "A..B", conflicts_with = "seed")]
     pub seeds: Option<String>,

@@ -23,6 +23,7 @@ pub mod executor;
 pub mod html;
 pub mod pipeline;
 pub mod report;
+pub mod restarts;
 pub mod robustness;
 pub mod spec;
 pub mod state;

@@ -15,9 +15,10 @@
 //!   checkpoint.
 
 use crate::report::{write_report, ReportOutcome};
+use crate::restarts::{self, Standing};
 use crate::robustness::{self, MAX_CANDIDATES, MIN_ROBUST, N_SWITCH};
 use crate::spec::{quick_overrides, Publish, Stage, PAPER, QUICK_CANDIDATES};
-use crate::state::{StageRecord, StudyState};
+use crate::state::{Attempt, Replayed, StageRecord, StudyState};
 use sim::overrides::Override;
 use sim::paths::{self, REFERENCE_KEYS};
 use sim::results::{read_par, ResultsDir};
@@ -49,6 +50,9 @@ pub struct StudyOptions {
     pub seed: Option<u64>,
     /// Tiny settings for tests ([`crate::spec::QUICK`]).
     pub quick: bool,
+    /// How much faster [m/s] a velocity step must be than the step nested in it before it
+    /// stops restarting ([`crate::restarts`]; the study: 0, not below).
+    pub nested_margin_mps: f64,
 }
 
 impl StudyOptions {
@@ -62,6 +66,7 @@ impl StudyOptions {
             threads: 0,
             seed: None,
             quick: false,
+            nested_margin_mps: 0.0,
         }
     }
 }
@@ -82,6 +87,17 @@ pub enum StudyEvent<'a> {
     Run(RunEvent<'a>),
     /// The stage's optimization run ended.
     RunFinished(&'a RunOutcome),
+    /// A velocity step ended below the step nested in it and restarts (issue 13).
+    Restart {
+        controller: &'a str,
+        stage: &'a str,
+        /// Restart index (1, 2, …).
+        restart: u32,
+        /// The best attempt's velocity so far [m/s].
+        velocity_mps: f64,
+        /// The nested step's [m/s].
+        nested_mps: f64,
+    },
     /// One robustness candidate was checked.
     Robustness {
         controller: &'a str,
@@ -207,6 +223,27 @@ fn write_scenario(scenario: &Path, overrides: &[Override], dst: &Path) -> Result
     sim::results::write_atomic(dst, text.as_bytes())
 }
 
+/// Where a replayed result stands (issue 13).
+fn standing(r: &Replayed) -> Standing {
+    Standing {
+        velocity_mps: r.summary.velocity_mps,
+        walks: !r.summary.fell,
+        valid: r.valid != Some(false),
+    }
+}
+
+/// Fills the best generation and fitness of `rec` from the best `.par`'s name.
+fn set_best(rec: &mut StageRecord, best: &Path) {
+    if let Some((g, f)) = best
+        .file_stem()
+        .and_then(|s| s.to_str())
+        .and_then(sim::results::parse_generation_stem)
+    {
+        rec.best_generation = Some(g);
+        rec.best_fitness = Some(f);
+    }
+}
+
 /// A study in progress.
 struct Study<'a, F: FnMut(StudyEvent)> {
     o: &'a StudyOptions,
@@ -226,6 +263,12 @@ pub fn run(
 ) -> Result<StudyOutcome> {
     if o.controllers.is_empty() {
         return Err(Error::input("study: no controller given"));
+    }
+    if !o.nested_margin_mps.is_finite() {
+        return Err(Error::input(format!(
+            "study: nested margin {} m/s is not a finite speed",
+            o.nested_margin_mps
+        )));
     }
     for c in &o.controllers {
         for s in &o.stages {
@@ -285,7 +328,11 @@ pub fn run(
             let t0 = Instant::now();
             let result = match *stage {
                 Stage::Robustness { of, publish_as, .. } => study.robustness(ctrl, of, publish_as),
-                Stage::Optimize { name, publish } => study.optimize(ctrl, name, publish),
+                Stage::Optimize {
+                    name,
+                    publish,
+                    nested_in,
+                } => study.optimize(ctrl, name, publish, nested_in),
             };
             let partial = st.stage(ctrl, name).partial_wall_time_s.unwrap_or(0.0);
             let wall = partial + t0.elapsed().as_secs_f64();
@@ -361,7 +408,11 @@ pub fn run_stage(
     };
     match st {
         Stage::Robustness { of, publish_as, .. } => study.robustness(ctrl, of, publish_as),
-        Stage::Optimize { name, publish } => study.optimize(ctrl, name, publish),
+        Stage::Optimize {
+            name,
+            publish,
+            nested_in,
+        } => study.optimize(ctrl, name, publish, nested_in),
     }
 }
 
@@ -380,27 +431,43 @@ impl<F: FnMut(StudyEvent)> Study<'_, F> {
         Ok((scn, overrides))
     }
 
-    fn optimize(&mut self, ctrl: &str, name: &str, publish: Publish) -> Result<StageRecord> {
-        // Issue 18: every selection applies the CPG validity rule (data, `cpg-validity.zml`).
-        let rule = robustness::validity_rule(&self.o.scenarios)?;
+    /// Runs (or resumes) one optimization of stage `stage` in `run_dir`: the first attempt
+    /// creates the study copy of the scenario; a restart adds its λ and generation cap.
+    fn attempt(
+        &mut self,
+        ctrl: &str,
+        name: &str,
+        run_dir: &Path,
+        seed: Option<u64>,
+        restart: Option<(usize, u64)>,
+    ) -> Result<(OptimizationRun, RunOutcome)> {
         let stage = stem(ctrl, name);
         let src = self.o.scenarios.join(format!("{stage}.scone"));
         let scn = self.out.join("scenarios").join(format!("{stage}.scone"));
-        let run_dir = self.out.join("runs").join(&stage);
-        let results = ResultsDir::new(&run_dir);
+        let results = ResultsDir::new(run_dir);
         let settings = RunSettings {
             threads: self.o.threads,
-            seed: self.seed,
+            seed,
             max_generations: None,
             init: None,
             start_over: false,
         };
         let mut run = if results.has_run() {
-            OptimizationRun::resume(&run_dir, &settings)?
+            OptimizationRun::resume(run_dir, &settings)?
         } else {
-            prepare_scenario(&src, &scn, &self.out, &self.o.controllers, &[])?;
-            let (_, overrides) = self.scenario(ctrl, name)?;
-            OptimizationRun::create(&scn, &overrides, &run_dir, &settings)?
+            if restart.is_none() {
+                prepare_scenario(&src, &scn, &self.out, &self.o.controllers, &[])?;
+            }
+            let (_, mut overrides) = self.scenario(ctrl, name)?;
+            if let Some((lambda, gens)) = restart {
+                let key = Scenario::load_with(&scn, &overrides)?.optimizer_key;
+                overrides.push(Override::new(&format!("{key}.lambda"), lambda.to_string()));
+                overrides.push(Override::new(
+                    &format!("{key}.max_generations"),
+                    gens.to_string(),
+                ));
+            }
+            OptimizationRun::create(&scn, &overrides, run_dir, &settings)?
         };
         for w in run.warnings() {
             (self.on_event)(StudyEvent::Run(RunEvent::Warning(w.clone())));
@@ -408,8 +475,43 @@ impl<F: FnMut(StudyEvent)> Study<'_, F> {
         let on_event = &mut self.on_event;
         let outcome = run.run(self.cancel, |e| on_event(StudyEvent::Run(e)))?;
         (self.on_event)(StudyEvent::RunFinished(&outcome));
-        outcome.into_result()?;
+        let outcome = outcome.into_result()?;
+        Ok((run, outcome))
+    }
+
+    /// The published result of stage `name` of `ctrl` (`OUT/<ctrl>-<name>.par` with its
+    /// scenario beside it), replayed.
+    fn standing_of(
+        &self,
+        ctrl: &str,
+        name: &str,
+        rule: Option<&neuro::ValidityRule>,
+    ) -> Result<Standing> {
+        let par = self.out.join(format!("{}.par", stem(ctrl, name)));
+        if !par.is_file() {
+            return Err(Error::input_in(
+                &par,
+                format!("stage `{name}` has not published its result (it runs first)"),
+            ));
+        }
+        let r = robustness::replay_of(&par.with_extension("scone"), &[], &par, rule)?;
+        Ok(standing(&r))
+    }
+
+    fn optimize(
+        &mut self,
+        ctrl: &str,
+        name: &str,
+        publish: Publish,
+        nested_in: Option<&str>,
+    ) -> Result<StageRecord> {
+        // Issue 18: every selection applies the CPG validity rule (data, `cpg-validity.zml`).
+        let rule = robustness::validity_rule(&self.o.scenarios)?;
+        let stage = stem(ctrl, name);
+        let run_dir = self.out.join("runs").join(&stage);
+        let (run, _) = self.attempt(ctrl, name, &run_dir, self.seed, None)?;
         let (scn, overrides) = self.scenario(ctrl, name)?;
+        let results = ResultsDir::new(&run_dir);
         let best = results.best_par()?;
         let free = run.cma().free_indices().len();
         let mut rec = StageRecord {
@@ -419,14 +521,7 @@ impl<F: FnMut(StudyEvent)> Study<'_, F> {
             free_parameters: Some(free),
             ..Default::default()
         };
-        if let Some((g, f)) = best
-            .file_stem()
-            .and_then(|s| s.to_str())
-            .and_then(sim::results::parse_generation_stem)
-        {
-            rec.best_generation = Some(g);
-            rec.best_fitness = Some(f);
-        }
+        set_best(&mut rec, &best);
         match publish {
             Publish::MimicBest => {
                 let dst = self.out.join(format!("{stage}.par"));
@@ -451,21 +546,108 @@ impl<F: FnMut(StudyEvent)> Study<'_, F> {
                 rec.weights = Some(fit.weights.len());
             }
             Publish::NewestWalking => {
-                let (chosen, replay) = robustness::walking_best(
-                    &scn,
-                    &overrides,
-                    &run_dir,
-                    &best,
-                    MAX_CANDIDATES,
-                    rule.as_ref(),
-                )?;
+                // Issue 13: the nested smaller step's result, which this one must reach.
+                let nested = match nested_in {
+                    Some(n) => Some(self.standing_of(ctrl, n, rule.as_ref())?),
+                    None => None,
+                };
+                let lambda0 = run.cma().lambda();
+                let gens0 = run.max_generations();
+                let base_seed = match self.seed {
+                    Some(s) => s,
+                    None => Scenario::load_with(&scn, &overrides)?.optimizer.seed,
+                };
+                let mut attempts: Vec<(Attempt, PathBuf, Replayed)> = Vec::new();
+                let mut k = 0u32;
+                loop {
+                    let dir = self
+                        .out
+                        .join("runs")
+                        .join(restarts::restart_folder(&stage, k));
+                    let (lambda, gens, seed, generations) = if k == 0 {
+                        (lambda0, gens0, base_seed, run.cma().generation())
+                    } else {
+                        let l = restarts::restart_lambda(lambda0, k);
+                        let g = restarts::restart_generations(gens0, k);
+                        let s = restarts::restart_seed(base_seed, k);
+                        let (_, out) = self.attempt(ctrl, name, &dir, Some(s), Some((l, g)))?;
+                        (l, g, s, out.generations)
+                    };
+                    let best_k = ResultsDir::new(&dir).best_par()?;
+                    let (chosen, replay, why) = robustness::walking_best(
+                        &scn,
+                        &overrides,
+                        &dir,
+                        &best_k,
+                        MAX_CANDIDATES,
+                        rule.as_ref(),
+                    )?;
+                    let st = standing(&replay);
+                    attempts.push((
+                        Attempt {
+                            folder: dir.display().to_string(),
+                            restart: k,
+                            lambda,
+                            seed,
+                            max_generations: gens,
+                            generations,
+                            best: best_k.display().to_string(),
+                            selected: chosen.display().to_string(),
+                            chosen_generation: robustness::generation_of(&chosen),
+                            choice: why,
+                            velocity_mps: st.velocity_mps,
+                            walks: st.walks,
+                            valid: st.valid,
+                        },
+                        chosen,
+                        replay,
+                    ));
+                    let standings: Vec<Standing> =
+                        attempts.iter().map(|(_, _, r)| standing(r)).collect();
+                    match &nested {
+                        Some(n)
+                            if restarts::needs_restart(&standings, n, self.o.nested_margin_mps) =>
+                        {
+                            k += 1;
+                            (self.on_event)(StudyEvent::Restart {
+                                controller: ctrl,
+                                stage: name,
+                                restart: k,
+                                velocity_mps: standings[restarts::best(&standings).unwrap_or(0)]
+                                    .velocity_mps,
+                                nested_mps: n.velocity_mps,
+                            });
+                        }
+                        _ => break,
+                    }
+                }
+                let standings: Vec<Standing> =
+                    attempts.iter().map(|(_, _, r)| standing(r)).collect();
+                let i = restarts::best(&standings).expect("one attempt at least");
+                let (a, chosen, replay) = attempts[i].clone();
                 let dst = self.out.join(format!("{stage}.par"));
                 copy(&chosen, &dst)?;
                 write_scenario(&scn, &overrides, &dst.with_extension("scone"))?;
+                rec.run = Some(a.folder.clone());
+                rec.best = Some(a.best.clone());
+                set_best(&mut rec, Path::new(&a.best));
                 rec.par = Some(dst.display().to_string());
                 rec.selected = Some(chosen.display().to_string());
-                rec.selected_is_best = Some(chosen == best);
+                rec.selected_is_best = Some(a.selected == a.best);
+                rec.chosen_generation = a.chosen_generation;
+                rec.choice = Some(if attempts.len() > 1 {
+                    format!("attempt {} of {}: {}", i + 1, attempts.len(), a.choice)
+                } else {
+                    a.choice.clone()
+                });
                 rec.replay = Some(replay);
+                if let Some(n) = nested {
+                    rec.nested_ok = Some(standings[i].not_below(&n, self.o.nested_margin_mps));
+                    rec.nested = Some(n);
+                    rec.nested_in = nested_in.map(String::from);
+                }
+                rec.published_attempt = Some(i);
+                rec.attempts = Some(attempts.into_iter().map(|(a, _, _)| a).collect());
             }
             Publish::Nothing => {
                 rec.replay = Some(robustness::replay_of(
@@ -523,7 +705,10 @@ impl<F: FnMut(StudyEvent)> Study<'_, F> {
         copy(&sel, &dst)?;
         write_scenario(&scn, &overrides, &dst.with_extension("scone"))?;
         debug_assert_eq!(times.len(), N_SWITCH);
+        let choice = robustness::robustness_reason(&tried, i, robust);
         Ok(StageRecord {
+            chosen_generation: robustness::generation_of(&sel),
+            choice: Some(choice),
             switch_times_s: Some(times),
             min_walking: Some(MIN_ROBUST),
             walking: Some(tried[i].walking),

@@ -137,9 +137,35 @@ pub fn replay_of(
     })
 }
 
+/// The generation of a `GGGG_….par` file (None for another name).
+pub fn generation_of(par: &Path) -> Option<u64> {
+    par.file_stem()
+        .and_then(|s| s.to_str())
+        .and_then(sim::results::parse_generation_stem)
+        .map(|(g, _)| g)
+}
+
+fn generation_label(par: &Path) -> String {
+    match generation_of(par) {
+        Some(g) => format!("generation {g}"),
+        None => par.display().to_string(),
+    }
+}
+
+/// Why a replayed result does not count: it falls, or fails the validity rule.
+fn fault(r: &Replayed) -> String {
+    if r.summary.fell {
+        format!("falls at {:.2} s", r.summary.duration_s)
+    } else {
+        let first = r.failed_checks.first().map(String::as_str).unwrap_or("");
+        format!("walks but fails the validity rule ({first})")
+    }
+}
+
 /// The newest generation best of `run_dir` (starting with `best`) that walks the scenario's
 /// whole duration without falling and, with a `rule`, meets the CPG validity rule (issue
-/// 18), with its replay; else the newest that walks; else `best` itself.
+/// 18), with its replay; else the newest that walks; else `best` itself. The string says
+/// why (issue 18).
 pub fn walking_best(
     scenario: &Path,
     overrides: &[Override],
@@ -147,12 +173,18 @@ pub fn walking_best(
     best: &Path,
     max_candidates: usize,
     rule: Option<&neuro::ValidityRule>,
-) -> Result<(PathBuf, Replayed)> {
+) -> Result<(PathBuf, Replayed, String)> {
     let first = replay_of(scenario, overrides, best, rule)?;
     let good = |r: &Replayed| !r.summary.fell && r.valid != Some(false);
+    let criterion = if rule.is_some() {
+        "walks the whole duration and is valid"
+    } else {
+        "walks the whole duration"
+    };
     if good(&first) {
-        return Ok((best.to_path_buf(), first));
+        return Ok((best.to_path_buf(), first, format!("best: {criterion}")));
     }
+    let why_best = format!("best fails: {}", fault(&first));
     let cands: Vec<PathBuf> = ResultsDir::new(run_dir)
         .generation_pars()?
         .into_iter()
@@ -161,16 +193,84 @@ pub fn walking_best(
         .collect();
     let mut walking: Option<(PathBuf, Replayed)> =
         (!first.summary.fell).then(|| (best.to_path_buf(), first.clone()));
+    let mut tried = 1;
     for p in cands.into_iter().take(max_candidates) {
+        tried += 1;
         let r = replay_of(scenario, overrides, &p, rule)?;
         if good(&r) {
-            return Ok((p, r));
+            let why = format!(
+                "{why_best}; {} is the newest that {criterion}",
+                generation_label(&p)
+            );
+            return Ok((p, r, why));
         }
         if walking.is_none() && !r.summary.fell {
             walking = Some((p, r));
         }
     }
-    Ok(walking.unwrap_or((best.to_path_buf(), first)))
+    Ok(match walking {
+        Some((p, r)) => {
+            let why = format!(
+                "{why_best}; none of {tried} candidates {criterion}; {} is the newest that walks",
+                generation_label(&p)
+            );
+            (p, r, why)
+        }
+        None => (
+            best.to_path_buf(),
+            first,
+            format!("{why_best}; none of {tried} candidates walks; the best is kept"),
+        ),
+    })
+}
+
+/// Why the robustness stage chose `tried[i]` (issue 18), e.g. `best: 9/10 switch times
+/// walk and valid` or `best fails: 5/10 walk; generation 312 is the newest with ≥ 8/10
+/// and valid`.
+pub fn robustness_reason(tried: &[Robustness], i: usize, robust: bool) -> String {
+    let n = |r: &Robustness| r.walks.len();
+    let valid = |r: &Robustness| match r.valid {
+        Some(true) => " and valid",
+        Some(false) => " but invalid",
+        None => "",
+    };
+    let label = |r: &Robustness| generation_label(Path::new(&r.par));
+    let c = &tried[i];
+    if i == 0 {
+        let what = if robust {
+            ""
+        } else {
+            " (not robust: the most robust of those tried)"
+        };
+        return format!(
+            "best: {}/{} switch times walk{}{what}",
+            c.walking,
+            n(c),
+            valid(c)
+        );
+    }
+    let b = &tried[0];
+    let head = format!("best fails: {}/{} walk{}", b.walking, n(b), valid(b));
+    if robust {
+        format!(
+            "{head}; {} is the newest with ≥ {MIN_ROBUST}/{}{} ({}/{})",
+            label(c),
+            n(c),
+            if c.valid.is_some() { " and valid" } else { "" },
+            c.walking,
+            n(c)
+        )
+    } else {
+        format!(
+            "{head}; none of {} candidates reaches {MIN_ROBUST}/{}; {} is the most robust{} ({}/{})",
+            tried.len(),
+            n(c),
+            label(c),
+            if c.valid == Some(true) { " valid one" } else { "" },
+            c.walking,
+            n(c)
+        )
+    }
 }
 
 /// The robustness stage's choice among `tried` (in the order tried: the best first, then
@@ -230,5 +330,42 @@ mod tests {
             Some((0, true)),
             "none valid"
         );
+    }
+
+    #[test]
+    fn robustness_reasons_name_the_generation_and_the_counts() {
+        let r = |par: &str, w: usize, ok: Option<bool>| Robustness {
+            par: par.into(),
+            walks: vec![true; 10],
+            walking: w,
+            valid: ok,
+        };
+        let tried = [r("/r/0398_40.1.par", 9, Some(true))];
+        assert_eq!(
+            robustness_reason(&tried, 0, true),
+            "best: 9/10 switch times walk and valid"
+        );
+        let tried = [
+            r("/r/0398_40.1.par", 5, Some(true)),
+            r("/r/0312_41.0.par", 8, Some(true)),
+        ];
+        let (i, robust) = choose(&tried).unwrap();
+        assert_eq!(
+            robustness_reason(&tried, i, robust),
+            "best fails: 5/10 walk and valid; generation 312 is the newest with ≥ 8/10 and valid (8/10)"
+        );
+        let tried = [
+            r("/r/0398_40.1.par", 5, Some(true)),
+            r("/r/0312_41.0.par", 6, Some(true)),
+            r("/r/0200_45.0.par", 3, Some(true)),
+        ];
+        let (i, robust) = choose(&tried).unwrap();
+        let why = robustness_reason(&tried, i, robust);
+        assert!(
+            why.contains("none of 3 candidates reaches 8/10; generation 312"),
+            "{why}"
+        );
+        assert_eq!(generation_of(Path::new("/r/0312_41.0.par")), Some(312));
+        assert_eq!(generation_of(Path::new("/r/ubg-two-step.par")), None);
     }
 }

@@ -25,6 +25,10 @@ pub enum Stage {
     Optimize {
         name: &'static str,
         publish: Publish,
+        /// The stage whose search space this one's contains (issue 13): this stage's
+        /// published result must not end below that stage's, else it is restarted
+        /// ([`crate::restarts`]). The executor runs it after that stage.
+        nested_in: Option<&'static str>,
     },
     /// Re-simulate the run of stage `of` with [`crate::robustness::N_SWITCH`] switch times
     /// (§3.7.4) and publish the chosen `.par` as `<ctrl>-<publish_as>.par`.
@@ -45,15 +49,19 @@ impl Stage {
 }
 
 /// The study's pipeline (§3.7–3.8): mimic, full, robustness over 10 switch times (the
-/// choice is the two-step solution), three velocity-control steps.
+/// choice is the two-step solution), three velocity-control steps. Step 3 frees a superset
+/// of step 2's parameters (`exclude` adds `*.w`), step 2 of step 1's (`*.tau_r;*.tau_a;*.b`),
+/// so each is `nested_in` the smaller one.
 pub const PAPER: [Stage; 6] = [
     Stage::Optimize {
         name: "mimic",
         publish: Publish::MimicBest,
+        nested_in: None,
     },
     Stage::Optimize {
         name: "full",
         publish: Publish::Nothing,
+        nested_in: None,
     },
     Stage::Robustness {
         name: "robustness",
@@ -63,14 +71,17 @@ pub const PAPER: [Stage; 6] = [
     Stage::Optimize {
         name: "step1",
         publish: Publish::NewestWalking,
+        nested_in: None,
     },
     Stage::Optimize {
         name: "step2",
         publish: Publish::NewestWalking,
+        nested_in: Some("step1"),
     },
     Stage::Optimize {
         name: "step3",
         publish: Publish::NewestWalking,
+        nested_in: Some("step2"),
     },
 ];
 

@@ -32,6 +32,33 @@ pub struct Robustness {
     pub valid: Option<bool>,
 }
 
+/// One optimization of a stage: the first attempt or a restart (issue 13).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Attempt {
+    /// Its results folder.
+    pub folder: String,
+    /// Restart index (0: the first attempt).
+    pub restart: u32,
+    /// Population size.
+    pub lambda: usize,
+    pub seed: u64,
+    /// Generation cap.
+    pub max_generations: u64,
+    /// Generations run.
+    pub generations: u64,
+    /// The run's best `.par`.
+    pub best: String,
+    /// The attempt's choice (newest walking best) and why.
+    pub selected: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub chosen_generation: Option<u64>,
+    pub choice: String,
+    /// The choice replayed: velocity [m/s], whether it walks and meets the validity rule.
+    pub velocity_mps: f64,
+    pub walks: bool,
+    pub valid: bool,
+}
+
 /// One stage's record. Optimization stages fill the run fields; the mimic adds its fit,
 /// the velocity steps their choice; the robustness stage its candidates.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -86,6 +113,29 @@ pub struct StageRecord {
     pub selected_is_best: Option<bool>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub replay: Option<Replayed>,
+    /// The generation of the chosen `.par` (issue 18).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub chosen_generation: Option<u64>,
+    /// Why it was chosen, e.g. `best: 9/10 switch times walk and valid`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub choice: Option<String>,
+    // --- nested velocity steps (issue 13, [`crate::restarts`])
+    /// The stage whose search space this one's contains.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nested_in: Option<String>,
+    /// That stage's published result, replayed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nested: Option<crate::restarts::Standing>,
+    /// Whether the published result is not below the nested stage's (false: a failure
+    /// after every restart).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub nested_ok: Option<bool>,
+    /// Every attempt, the first one (the stage's own folder) and each restart.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub attempts: Option<Vec<Attempt>>,
+    /// The index in `attempts` of the published one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub published_attempt: Option<usize>,
     // --- robustness (§3.7.4)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub switch_times_s: Option<Vec<f64>>,

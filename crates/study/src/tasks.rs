@@ -4,9 +4,9 @@
 //!
 //! Which stage waits for which comes from the data: a robustness stage waits for the run it
 //! checks (`of`); an optimization stage waits for every earlier stage whose published
-//! `.par` (`<ctrl>-<name>.par`) its scenario imports; `report` waits for the stages nothing
-//! else waits for. For the paper's pipeline: mimic → full → robustness → step1, step2, step3
-//! (side by side) → report.
+//! `.par` (`<ctrl>-<name>.par`) its scenario imports, and for the stage it is `nested_in`;
+//! `report` waits for the stages nothing else waits for. For the paper's pipeline: mimic →
+//! full → robustness → step1 → step2 → step3 → report.
 //!
 //! A task runs [`crate::pipeline::run_stage`] in the study folder, exactly what the local
 //! pipeline runs for that stage; its record goes to the task folder's `done.json`
@@ -35,8 +35,15 @@ pub struct StudyPlan {
     /// Stage names, in order (of [`PAPER`]).
     pub stages: Vec<String>,
     pub quick: bool,
+    /// [`StudyOptions::nested_margin_mps`] [m/s] (absent: 0).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub nested_margin_mps: f64,
     /// Per seed: the seed (`None`: each scenario's own) and its study folder.
     pub replicates: Vec<(Option<u64>, PathBuf)>,
+}
+
+fn is_zero(x: &f64) -> bool {
+    *x == 0.0
 }
 
 fn published(s: &Stage) -> Option<&'static str> {
@@ -44,6 +51,7 @@ fn published(s: &Stage) -> Option<&'static str> {
         Stage::Optimize {
             name,
             publish: Publish::MimicBest | Publish::NewestWalking,
+            ..
         } => Some(name),
         Stage::Optimize { .. } => None,
         Stage::Robustness { publish_as, .. } => Some(publish_as),
@@ -63,6 +71,7 @@ impl StudyPlan {
             controllers,
             stages: PAPER.iter().map(|s| s.name().to_string()).collect(),
             quick,
+            nested_margin_mps: 0.0,
             replicates,
         }
     }
@@ -87,20 +96,25 @@ impl StudyPlan {
         for (i, s) in spec.iter().enumerate() {
             let after = match *s {
                 Stage::Robustness { of, .. } => vec![of.to_string()],
-                Stage::Optimize { name, .. } => {
+                Stage::Optimize {
+                    name, nested_in, ..
+                } => {
                     let mut texts = String::new();
                     for c in &self.controllers {
                         let p = self.scenarios.join(format!("{}.scone", stem(c, name)));
                         texts.push_str(&std::fs::read_to_string(&p).map_err(Error::io(&p))?);
                     }
+                    // A nested step compares with the smaller step's published result
+                    // (issue 13), so it runs after it.
                     spec[..i]
                         .iter()
                         .filter(|e| {
-                            published(e).is_some_and(|n| {
-                                self.controllers
-                                    .iter()
-                                    .any(|c| texts.contains(&format!("{}.par", stem(c, n))))
-                            })
+                            nested_in == Some(e.name())
+                                || published(e).is_some_and(|n| {
+                                    self.controllers
+                                        .iter()
+                                        .any(|c| texts.contains(&format!("{}.par", stem(c, n))))
+                                })
                         })
                         .map(|e| e.name().to_string())
                         .collect()
@@ -178,6 +192,7 @@ impl StudyPlan {
             threads,
             seed: *seed,
             quick: self.quick,
+            nested_margin_mps: self.nested_margin_mps,
         };
         let mut rec = run_stage(&o, ctrl, stage, cancel, on_event)?;
         rec.done = true;
@@ -266,14 +281,12 @@ mod tests {
         assert!(get("mimic").is_empty());
         assert_eq!(get("full"), ["mimic"]);
         assert_eq!(get("robustness"), ["full"]);
-        for s in ["step1", "step2", "step3"] {
-            assert_eq!(
-                get(s),
-                ["robustness"],
-                "{s} starts from the two-step solution"
-            );
-        }
-        assert_eq!(get(REPORT), ["step1", "step2", "step3"]);
+        // Every step starts from the two-step solution; step 2 is nested in step 1's
+        // search space and step 3 in step 2's, so each waits for the smaller one (issue 13).
+        assert_eq!(get("step1"), ["robustness"]);
+        assert_eq!(get("step2"), ["robustness", "step1"]);
+        assert_eq!(get("step3"), ["robustness", "step2"]);
+        assert_eq!(get(REPORT), ["step3"]);
         let plan = p.plan(Path::new("/out")).unwrap();
         plan.validate().unwrap();
         let full = plan.stage("full").unwrap();
