@@ -306,3 +306,246 @@ fn study_with_unknown_controller_exits_2() {
     assert_eq!(o.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&o.stderr).contains("xyz-mimic.scone"));
 }
+
+/// `cpg-walk study --quick --controller ubg` with `extra` arguments into `out`.
+fn quick_ubg(out: &Path, extra: &[&str]) -> std::process::Output {
+    bin()
+        .args(["study", "--quick", "--controller", "ubg", "--threads", "2"])
+        .args(extra)
+        .arg("--out")
+        .arg(out)
+        .arg("--scenarios")
+        .arg(study_dir())
+        .output()
+        .unwrap()
+}
+
+fn study_json(dir: &Path) -> Value {
+    serde_json::from_slice(&std::fs::read(dir.join("study.json")).unwrap()).unwrap()
+}
+
+/// Whether an attempt record `a` is not below the nested standing `n` with `margin`.
+fn not_below(a: &Value, n: &Value, margin: f64) -> bool {
+    let class = |walks: bool, valid: bool| u8::from(walks) + u8::from(walks && valid);
+    let (ca, cn) = (
+        class(a["walks"] == true, a["valid"] == true),
+        class(n["walks"] == true, n["valid"] == true),
+    );
+    let (va, vn) = (
+        a["velocity_mps"].as_f64().unwrap(),
+        n["velocity_mps"].as_f64().unwrap(),
+    );
+    ca > cn || (ca == cn && va >= vn + margin)
+}
+
+/// The seed of restart k (crates/study/src/restarts.rs), from the library.
+fn restart_seed(base: u64, k: u32) -> u64 {
+    study::restarts::restart_seed(base, k)
+}
+
+#[test]
+fn quick_study_restarts_a_step_below_its_nested_step_and_resumes_the_restart() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("study");
+    // A margin no gait reaches: step 2 and step 3 are always below their nested step.
+    let args = ["--seed", "7", "--nested-margin", "1000"];
+    let o = quick_ubg(&out, &args);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("ubg step3:") && err.contains("restart 2 (IPOP)"),
+        "{err}"
+    );
+    let st = study_json(&out);
+    let u = &st["controllers"]["ubg"];
+    // Step 1 is nested in nothing: one attempt, no comparison.
+    assert_eq!(u["step1"]["attempts"].as_array().unwrap().len(), 1);
+    assert!(u["step1"].get("nested_ok").is_none());
+    assert!(!out.join("runs/ubg-step1-restart1").exists());
+    for (s, n) in [("step2", "step1"), ("step3", "step2")] {
+        let r = &u[s];
+        assert_eq!(r["nested_in"], n, "{s}");
+        let at = r["attempts"].as_array().unwrap();
+        assert_eq!(at.len(), 3, "{s}: the first attempt and 2 restarts");
+        assert_eq!(r["nested_ok"], false, "{s}: reported as a failure");
+        for (k, a) in at.iter().enumerate() {
+            let folder = out.join("runs").join(if k == 0 {
+                format!("ubg-{s}")
+            } else {
+                format!("ubg-{s}-restart{k}")
+            });
+            assert_eq!(
+                std::fs::canonicalize(a["folder"].as_str().unwrap()).unwrap(),
+                std::fs::canonicalize(&folder).unwrap()
+            );
+            assert!(folder.join("history.txt").is_file(), "{}", folder.display());
+            // IPOP: λ doubles (quick mode's 4), the generations halve (2 → 1, 1).
+            assert_eq!(a["lambda"], 4 << k, "{s} {k}");
+            assert_eq!(a["max_generations"], [2, 1, 1][k], "{s} {k}");
+            let seed = if k == 0 { 7 } else { restart_seed(7, k as u32) };
+            assert_eq!(a["seed"], seed, "{s} {k}");
+            assert!(!a["choice"].as_str().unwrap().is_empty());
+            // The restart's config records its λ.
+            let cfg = std::fs::read_to_string(folder.join("config.scone")).unwrap();
+            assert!(cfg.contains(&format!("lambda = {}", 4 << k)), "{cfg}");
+        }
+        // The published attempt is the best by (walks, valid, velocity), its .par published.
+        let i = r["published_attempt"].as_u64().unwrap() as usize;
+        let key = |a: &Value| {
+            let w = a["walks"] == true;
+            (
+                u8::from(w) + u8::from(w && a["valid"] == true),
+                a["velocity_mps"].as_f64().unwrap(),
+            )
+        };
+        for (j, a) in at.iter().enumerate() {
+            assert!(
+                key(a) <= key(&at[i]),
+                "{s}: attempt {j} beats the published {i}"
+            );
+        }
+        assert_eq!(
+            std::fs::read(at[i]["selected"].as_str().unwrap()).unwrap(),
+            std::fs::read(out.join(format!("ubg-{s}.par"))).unwrap()
+        );
+        assert_eq!(r["run"], at[i]["folder"]);
+        assert!(!not_below(&at[i], &r["nested"], 1000.0));
+    }
+    // A killed study resumes the restart it was in: mark step 3 undone and take its last
+    // restart away; it is re-run to the same bits (the seed is derived, not drawn).
+    let s3 = u["step3"].clone();
+    let r2 = out.join("runs/ubg-step3-restart2");
+    let pars = |d: &Path| -> Vec<(String, Vec<u8>)> {
+        let mut v: Vec<_> = std::fs::read_dir(d)
+            .unwrap()
+            .map(|e| e.unwrap().path())
+            .filter(|p| p.extension().is_some_and(|x| x == "par"))
+            .map(|p| {
+                (
+                    p.file_name().unwrap().to_string_lossy().to_string(),
+                    std::fs::read(&p).unwrap(),
+                )
+            })
+            .collect();
+        v.sort();
+        v
+    };
+    let before = pars(&r2);
+    let published = std::fs::read(out.join("ubg-step3.par")).unwrap();
+    let mut st2 = st.clone();
+    st2["controllers"]["ubg"]["step3"] = serde_json::json!({});
+    std::fs::write(out.join("study.json"), serde_json::to_vec(&st2).unwrap()).unwrap();
+    std::fs::remove_dir_all(&r2).unwrap();
+    let o = quick_ubg(&out, &args);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("ubg step2: done, skipped"), "{err}");
+    assert_eq!(before, pars(&r2));
+    assert_eq!(published, std::fs::read(out.join("ubg-step3.par")).unwrap());
+    let mut a = study_json(&out)["controllers"]["ubg"]["step3"].clone();
+    let mut b = s3;
+    for v in [&mut a, &mut b] {
+        v.as_object_mut().unwrap().remove("wall_time_s");
+    }
+    assert_eq!(a, b);
+}
+
+#[test]
+fn quick_study_does_not_restart_a_step_at_or_above_its_nested_step() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("study");
+    // A margin every gait meets: step 2 and step 3 are never below their nested step.
+    let o = quick_ubg(&out, &["--nested-margin=-1000"]);
+    let err = String::from_utf8_lossy(&o.stderr).to_string();
+    assert!(o.status.success(), "{err}");
+    assert!(!err.contains("restart 1"), "{err}");
+    let u = &study_json(&out)["controllers"]["ubg"];
+    for s in ["step2", "step3"] {
+        assert_eq!(u[s]["nested_ok"], true, "{s}");
+        assert_eq!(u[s]["attempts"].as_array().unwrap().len(), 1, "{s}");
+        assert_eq!(u[s]["published_attempt"], 0);
+        assert!(!out.join(format!("runs/ubg-{s}-restart1")).exists());
+    }
+    // Issue 18: each choice says which generation and why.
+    for s in ["robustness", "step1", "step2", "step3"] {
+        let why = u[s]["choice"].as_str().unwrap_or_default();
+        assert!(
+            why.starts_with("best: ") || why.starts_with("best fails: "),
+            "{s}: {why}"
+        );
+        let sel = u[s]["selected"].as_str().unwrap();
+        let g: u64 = Path::new(sel).file_name().unwrap().to_str().unwrap()[..4]
+            .parse()
+            .unwrap();
+        assert_eq!(u[s]["chosen_generation"], g, "{s}");
+    }
+}
+
+/// A study folder's results for comparison: every `.par` under it (relative path →
+/// bytes), and `study.json` without wall times, its paths relative to the folder.
+fn fingerprint(dir: &Path) -> (Vec<(String, Vec<u8>)>, Value) {
+    fn walk(d: &Path, base: &Path, out: &mut Vec<(String, Vec<u8>)>) {
+        for e in std::fs::read_dir(d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                walk(&p, base, out);
+            } else if p.extension().is_some_and(|x| x == "par") {
+                let rel = p.strip_prefix(base).unwrap().to_string_lossy().to_string();
+                out.push((rel, std::fs::read(&p).unwrap()));
+            }
+        }
+    }
+    let mut pars = Vec::new();
+    walk(dir, dir, &mut pars);
+    pars.sort();
+    let canon = std::fs::canonicalize(dir).unwrap().display().to_string();
+    fn strip(v: &mut Value, prefix: &str) {
+        match v {
+            Value::Object(m) => {
+                for k in ["wall_time_s", "partial_wall_time_s", "total_wall_time_s"] {
+                    m.remove(k);
+                }
+                m.values_mut().for_each(|x| strip(x, prefix));
+            }
+            Value::Array(a) => a.iter_mut().for_each(|x| strip(x, prefix)),
+            Value::String(s) => *s = s.replace(prefix, "<study>"),
+            _ => {}
+        }
+    }
+    let mut st = study_json(dir);
+    strip(&mut st, &canon);
+    (pars, st)
+}
+
+#[test]
+fn study_seeds_match_each_seed_alone_bit_for_bit_with_restarts_and_resume() {
+    let tmp = tempfile::tempdir().unwrap();
+    let many = tmp.path().join("many");
+    let alone = tmp.path().join("alone");
+    // Restarts forced (a margin no gait reaches) so that they are covered too.
+    let margin = ["--nested-margin", "1000"];
+    let o = quick_ubg(&many, &[&["--seeds", "1..2"][..], &margin].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let o = quick_ubg(&alone, &[&["--seed", "2"][..], &margin].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let seed2 = many.join("seed-2");
+    assert!(seed2.join("runs/ubg-step3-restart2").is_dir());
+    let (pm, sm) = fingerprint(&seed2);
+    let (pa, sa) = fingerprint(&alone);
+    assert_eq!(
+        pm.iter().map(|p| &p.0).collect::<Vec<_>>(),
+        pa.iter().map(|p| &p.0).collect::<Vec<_>>()
+    );
+    for ((name, a), (_, b)) in pm.iter().zip(&pa) {
+        assert!(a == b, "{name} differs between --seeds 1..2 and --seed 2");
+    }
+    assert_eq!(sm["controllers"], sa["controllers"]);
+    assert_eq!(sm["seed"], 2);
+    // The two seeds differ.
+    let (p1, _) = fingerprint(&many.join("seed-1"));
+    assert_ne!(p1, pm);
+    // Resume: a second run finds every task done and changes nothing.
+    let o = quick_ubg(&many, &[&["--seeds", "1..2"][..], &margin].concat());
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(fingerprint(&seed2), (pm, sm));
+}
