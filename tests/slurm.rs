@@ -322,6 +322,15 @@ fn sweep_and_study_through_slurm_match_local_bit_for_bit() {
                         x.as_object_mut().unwrap().remove("par");
                     }
                 }
+                // A velocity step's attempts (issue 13) name their folders and files too.
+                if let Some(Value::Array(a)) = m.get_mut("attempts") {
+                    for x in a {
+                        let x = x.as_object_mut().unwrap();
+                        for k in ["folder", "best", "selected"] {
+                            x.remove(k);
+                        }
+                    }
+                }
             }
         }
         c

@@ -124,6 +124,11 @@ fn study_rows(dir: &Path) -> Vec<ProvenanceRow> {
             "best_fitness",
             "robust_switch_times",
             "free_parameters",
+            "chosen_generation",
+            "choice",
+            "nested_in",
+            "nested_ok",
+            "published_attempt",
         ] {
             if let Some(x) = text(e, k) {
                 notes.push(format!("{k} {x}"));
