@@ -454,21 +454,42 @@ fn quick_study_restarts_a_step_below_its_nested_step_and_resumes_the_restart() {
 fn quick_study_does_not_restart_a_step_at_or_above_its_nested_step() {
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("study");
-    // A margin every gait meets: step 2 and step 3 are never below their nested step.
+    // A margin every walking step meets against a walking nested step: only a step whose
+    // class is lower (it falls where the nested one walks) restarts.
     let o = quick_ubg(&out, &["--nested-margin=-1000"]);
     let err = String::from_utf8_lossy(&o.stderr).to_string();
     assert!(o.status.success(), "{err}");
-    assert!(!err.contains("restart 1"), "{err}");
     let u = &study_json(&out)["controllers"]["ubg"];
+    let mut unrestarted = 0;
     for s in ["step2", "step3"] {
-        assert_eq!(u[s]["nested_ok"], true, "{s}");
-        assert_eq!(u[s]["attempts"].as_array().unwrap().len(), 1, "{s}");
-        assert_eq!(u[s]["published_attempt"], 0);
-        assert!(!out.join(format!("runs/ubg-{s}-restart1")).exists());
+        let at = u[s]["attempts"].as_array().unwrap();
+        let first_ok = not_below(&at[0], &u[s]["nested"], -1000.0);
+        // Restarted exactly when the first attempt was below the nested step.
+        assert_eq!(at.len() == 1, first_ok, "{s}: {at:?}");
+        assert_eq!(
+            out.join(format!("runs/ubg-{s}-restart1")).exists(),
+            !first_ok,
+            "{s}"
+        );
+        if first_ok {
+            unrestarted += 1;
+            assert_eq!(u[s]["nested_ok"], true, "{s}");
+            assert_eq!(u[s]["published_attempt"], 0);
+            assert!(!err.contains(&format!("ubg {s}: best so far")), "{err}");
+        }
     }
+    assert!(
+        unrestarted >= 1,
+        "a step at or above its nested step restarted"
+    );
     // Issue 18: each choice says which generation and why.
     for s in ["robustness", "step1", "step2", "step3"] {
         let why = u[s]["choice"].as_str().unwrap_or_default();
+        // A restarted step names the published attempt first.
+        let why = match why.split_once(": ") {
+            Some((a, rest)) if a.starts_with("attempt ") => rest,
+            _ => why,
+        };
         assert!(
             why.starts_with("best: ") || why.starts_with("best fails: "),
             "{s}: {why}"

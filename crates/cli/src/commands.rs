@@ -502,11 +502,13 @@ pub fn study_event(p: &mut Progress, e: study::StudyEvent) {
             controller,
             stage,
             restart,
-            velocity_mps,
-            nested_mps,
+            best,
+            nested,
         } => eprintln!(
-            "study: {controller} {stage}: {velocity_mps:.3} m/s is below the nested step's \
-             {nested_mps:.3} m/s; restart {restart} (IPOP)"
+            "study: {controller} {stage}: best so far ({}) is below the nested step's ({}); \
+             restart {restart} (IPOP)",
+            best.describe(),
+            nested.describe()
         ),
         E::Finished {
             controller,

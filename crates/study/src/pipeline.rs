@@ -93,10 +93,10 @@ pub enum StudyEvent<'a> {
         stage: &'a str,
         /// Restart index (1, 2, …).
         restart: u32,
-        /// The best attempt's velocity so far [m/s].
-        velocity_mps: f64,
-        /// The nested step's [m/s].
-        nested_mps: f64,
+        /// Where the best attempt so far stands.
+        best: Standing,
+        /// Where the nested step's published result stands.
+        nested: Standing,
     },
     /// One robustness candidate was checked.
     Robustness {
@@ -613,9 +613,8 @@ impl<F: FnMut(StudyEvent)> Study<'_, F> {
                                 controller: ctrl,
                                 stage: name,
                                 restart: k,
-                                velocity_mps: standings[restarts::best(&standings).unwrap_or(0)]
-                                    .velocity_mps,
-                                nested_mps: n.velocity_mps,
+                                best: standings[restarts::best(&standings).unwrap_or(0)],
+                                nested: *n,
                             });
                         }
                         _ => break,

@@ -43,6 +43,13 @@ impl Standing {
         }
     }
 
+    /// `0.93 m/s, walks, valid` (for messages).
+    pub fn describe(&self) -> String {
+        let walks = if self.walks { "walks" } else { "falls" };
+        let valid = if self.valid { "" } else { ", invalid" };
+        format!("{:.3} m/s, {walks}{valid}", self.velocity_mps)
+    }
+
     /// Strictly better than `other` (a better class, or the same class and faster).
     fn better(&self, other: &Standing) -> bool {
         match self.class().cmp(&other.class()) {
