@@ -282,7 +282,12 @@ pub fn sweep_report(a: ReportArgs) -> Result<()> {
     if a.json {
         println!(
             "{}",
-            json!({ "files": files, "tasks": rows, "grid_points": points })
+            json!({
+                "files": files,
+                "tasks": rows,
+                "grid_points": points,
+                "reference": study::reference::choose_reference(&rows, &study::reference::TARGET),
+            })
         );
     } else {
         for f in &files {

@@ -11,6 +11,7 @@
 //! | [`report`](mod@report) | [`write_report`]: trace what has no trace, then Table III, Figs. 4–5 and `report.html` |
 //! | [`html`] | `report.html`: the report crate's page with animations and provenance |
 //! | [`animation`] | re-simulate and record results, draw them ([`render`] crate): `cpg-walk render` |
+//! | [`reference`] | the reference-gait rule: the sweep task nearest the study's Geyer–Herr gait among those that walk |
 //! | [`sweep`] | grids of optimizations over seeds × overrides: the task and seed rule, the sweep report |
 //! | [`tasks`] | the pipeline as stages of tasks (one per seed × controller) for an executor |
 //! | [`executor`] | `plan.json`, one task under `exec`'s folder protocol, local runs, SLURM submission, status |
@@ -22,6 +23,7 @@ pub mod animation;
 pub mod executor;
 pub mod html;
 pub mod pipeline;
+pub mod reference;
 pub mod report;
 pub mod restarts;
 pub mod robustness;

@@ -457,6 +457,8 @@ fn write_report_files(
             opt(s.map(|s| s.cost_of_transport)),
         ));
     }
+    md.push('\n');
+    md.push_str(&crate::reference::markdown(rows, &crate::reference::TARGET));
     let (pmd, pcsv) = (out.join("sweep.md"), out.join("sweep.csv"));
     sim::results::write_atomic(&pmd, md.as_bytes())?;
     sim::results::write_atomic(&pcsv, csv.as_bytes())?;
