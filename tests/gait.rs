@@ -63,6 +63,34 @@ fn committed_gh2010_gait_walks_20_s() {
 }
 
 #[test]
+fn the_reference_gait_is_at_the_studys_cadence() {
+    // Issue 13: the mimic reference walks within 10 % of the study's Geyer–Herr gait
+    // (1.07 m/s, 1.79 Hz, 0.60 m) on all three; the plain Geyer–Herr optimum (1.57 Hz)
+    // would fail the step-frequency bound.
+    let s = replay(
+        "models/gh2010-cadence-h0918v3.par",
+        "models/gh2010-cadence-h0918v3.scone",
+    );
+    assert_walks(&s, 20.0);
+    for (k, study) in [
+        ("velocity_mps", 1.07),
+        ("step_frequency_hz", 1.79),
+        ("step_length_m", 0.60),
+    ] {
+        let d = num(&s, k) / study - 1.0;
+        assert!(
+            d.abs() <= 0.10,
+            "{k}: {} vs the study's {study}",
+            num(&s, k)
+        );
+    }
+    // Inside its stride-duration range (strides sit on its 1.15 s edge, to rounding).
+    assert!(num(&s["measures"]["Cadence"], "value") < 1e-9, "{s}");
+    let plain = replay("models/gh2010-h0918v3.par", "models/gh2010-h0918v3.scone");
+    assert!(num(&plain, "step_frequency_hz") < 1.79 * 0.9, "{plain}");
+}
+
+#[test]
 fn committed_rs2_warm_start_gait_walks_20_s() {
     // SCONE's own Hyfydy solution (models/init/H0918GaitRS2Hfd4.par) falls after 1.8 s in
     // our engine; this is the same scenario re-optimized from it as a warm start.
