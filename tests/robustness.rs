@@ -652,25 +652,12 @@ const TOKENS: &[&str] = &[
     "<< nope.zml >>",
 ];
 
-fn mutate(text: &str, ops: &[(u8, usize, usize)]) -> String {
-    let mut s = text.to_string();
-    for &(op, a, b) in ops {
-        let mut i = a % s.len().max(1);
-        while !s.is_char_boundary(i) {
-            i -= 1;
-        }
-        let mut j = (i + b % 32).min(s.len());
-        while !s.is_char_boundary(j) {
-            j -= 1;
-        }
-        match op % 3 {
-            0 => s.replace_range(i..j, ""),
-            1 => s.insert_str(i, TOKENS[b % TOKENS.len()]),
-            _ => s.replace_range(i..j, TOKENS[a % TOKENS.len()]),
-        }
-    }
-    s
-}
+/// The damage this file's property test does (shared mutator: `zml::mutate`).
+const DAMAGE: zml::mutate::Damage = zml::mutate::Damage {
+    tokens: TOKENS,
+    numbers: &[],
+    max_span: 32,
+};
 
 proptest! {
     // Bounded: each case runs `cpg-walk check` once (a fraction of a second).
@@ -686,7 +673,7 @@ proptest! {
         let text = std::fs::read_to_string(tiny()).unwrap()
             .replace("../../", &format!("{}/", root().display()));
         let p = dir.path().join("mutated.scone");
-        std::fs::write(&p, mutate(&text, &ops)).unwrap();
+        std::fs::write(&p, zml::mutate::mutate(&text, &ops, &DAMAGE)).unwrap();
         let o = bin().args(["check", s(&p)]).timeout(Duration::from_secs(60)).output().unwrap();
         let err = String::from_utf8_lossy(&o.stderr).to_string();
         prop_assert!(!err.contains("panicked"), "{}", err);

@@ -214,35 +214,15 @@ const TOKENS: &[&str] = &[
     "é",
 ];
 
-fn mutate(text: &str, ops: &[(u8, usize, usize)]) -> String {
-    let mut s = text.to_string();
-    for &(op, a, b) in ops {
-        let mut i = a % s.len().max(1);
-        while !s.is_char_boundary(i) {
-            i -= 1;
-        }
-        let mut j = (i + b % 48).min(s.len());
-        while !s.is_char_boundary(j) {
-            j -= 1;
-        }
-        match op % 3 {
-            0 => s.replace_range(i..j, ""),
-            1 => s.insert_str(i, TOKENS[b % TOKENS.len()]),
-            _ => s.replace_range(i..j, TOKENS[a % TOKENS.len()]),
-        }
-    }
-    s
-}
-
-fn cases(default: u32) -> u32 {
-    std::env::var("PROPTEST_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
+/// The damage this file's property test does (shared mutator: `zml::mutate`).
+const DAMAGE: zml::mutate::Damage = zml::mutate::Damage {
+    tokens: TOKENS,
+    numbers: &[],
+    max_span: 48,
+};
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: cases(64), failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: zml::mutate::proptest_cases(64), failure_persistence: None, ..ProptestConfig::default() })]
 
     /// Mutated controller and network files: no panic; an error names a file and line;
     /// an accepted controller passes or fails the timing checks without panicking.
@@ -252,7 +232,7 @@ proptest! {
         ops in proptest::collection::vec((any::<u8>(), any::<usize>(), any::<usize>()), 1..5)
     ) {
         let file = [GH, "models/controllers/H0918RS2v3.scone", "models/networks/tlu.zml"][which];
-        let text = mutate(&std::fs::read_to_string(repo().join(file)).unwrap(), &ops);
+        let text = zml::mutate::mutate(&std::fs::read_to_string(repo().join(file)).unwrap(), &ops, &DAMAGE);
         let r = if which == 2 {
             let p = tmp("mutated.zml", &text);
             check_network_file(&p, &h0918_info()).map(|_| ())

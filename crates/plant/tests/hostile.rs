@@ -215,58 +215,22 @@ const NUMBERS: &[&str] = &[
     "0", "-0", "1e308", "1e-308", "-1e3", "1e6", "5e-324", "-1", "1e20",
 ];
 
-fn mutate(text: &str, ops: &[(u8, usize, usize)]) -> String {
-    let mut s = text.to_string();
-    for &(op, a, b) in ops {
-        let len = s.len().max(1);
-        let mut i = a % len;
-        while !s.is_char_boundary(i) {
-            i -= 1;
-        }
-        let mut j = (i + b % 64).min(s.len());
-        while !s.is_char_boundary(j) {
-            j -= 1;
-        }
-        match op % 5 {
-            4 => {
-                // A hostile number in place of the next number.
-                let Some(k) = s[i..].find(|c: char| c.is_ascii_digit()).map(|k| k + i) else {
-                    continue;
-                };
-                let e = s[k..]
-                    .find(|c: char| !(c.is_ascii_alphanumeric() || "+-.".contains(c)))
-                    .map_or(s.len(), |e| e + k);
-                s.replace_range(k..e, NUMBERS[b % NUMBERS.len()]);
-            }
-            0 => s.replace_range(i..j, ""),
-            1 => s.insert_str(i, TOKENS[b % TOKENS.len()]),
-            2 => s.replace_range(i..j, TOKENS[a % TOKENS.len()]),
-            _ => {
-                let piece = s[i..j].to_string();
-                s.insert_str(j, &piece);
-            }
-        }
-    }
-    s
-}
-
-/// `PROPTEST_CASES` from the environment, else `default`.
-fn cases(default: u32) -> u32 {
-    std::env::var("PROPTEST_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
+/// The damage this file's property test does (shared mutator: `zml::mutate`).
+const DAMAGE: zml::mutate::Damage = zml::mutate::Damage {
+    tokens: TOKENS,
+    numbers: NUMBERS,
+    max_span: 64,
+};
 
 proptest! {
     // Bounded: each case loads a 400-line model; 96 cases keep this under a second
     // (`PROPTEST_CASES=100000` for a long hunt).
-    #![proptest_config(ProptestConfig { cases: cases(96), failure_persistence: None, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: zml::mutate::proptest_cases(96), failure_persistence: None, ..ProptestConfig::default() })]
     #[test]
     fn mutated_models_never_panic_and_errors_are_located(
         ops in proptest::collection::vec((any::<u8>(), any::<usize>(), any::<usize>()), 1..6)
     ) {
-        let text = mutate(&base(), &ops);
+        let text = zml::mutate::mutate(&base(), &ops, &DAMAGE);
         match Model::from_str(&text, "m.hfd") {
             Ok(m) => {
                 // Accepted: everything derived is finite, and simulating it may fail

@@ -13,6 +13,7 @@
 //! summarised in `docs/scone-semantics.md` §5.1.
 
 pub mod de;
+pub mod mutate;
 mod parse;
 mod side;
 

@@ -389,36 +389,12 @@ const TOKENS: &[&str] = &[
     "]]]]",
 ];
 
-fn mutate(text: &str, ops: &[(u8, usize, usize)]) -> String {
-    let mut s = text.to_string();
-    for &(op, a, b) in ops {
-        let mut i = a % s.len().max(1);
-        while !s.is_char_boundary(i) {
-            i -= 1;
-        }
-        let mut j = (i + b % 64).min(s.len());
-        while !s.is_char_boundary(j) {
-            j -= 1;
-        }
-        match op % 4 {
-            0 => s.replace_range(i..j, ""),
-            1 => s.insert_str(i, TOKENS[b % TOKENS.len()]),
-            2 => s.replace_range(i..j, TOKENS[a % TOKENS.len()]),
-            _ => {
-                let piece = s[i..j].to_string();
-                s.insert_str(j, &piece);
-            }
-        }
-    }
-    s
-}
-
-fn cases(default: u32) -> u32 {
-    std::env::var("PROPTEST_CASES")
-        .ok()
-        .and_then(|v| v.parse().ok())
-        .unwrap_or(default)
-}
+/// The damage this file's property test does (shared mutator: `zml::mutate`).
+const DAMAGE: crate::mutate::Damage = crate::mutate::Damage {
+    tokens: TOKENS,
+    numbers: &[],
+    max_span: 64,
+};
 
 /// The bundled scenario, controller, measure, network and model texts.
 fn corpus() -> Vec<(String, String)> {
@@ -444,7 +420,7 @@ fn corpus() -> Vec<(String, String)> {
 
 proptest::proptest! {
     #![proptest_config(proptest::prelude::ProptestConfig {
-        cases: cases(128),
+        cases: crate::mutate::proptest_cases(128),
         failure_persistence: None,
         ..Default::default()
     })]
@@ -461,7 +437,7 @@ proptest::proptest! {
     ) {
         let files = corpus();
         let (path, text) = &files[which % files.len()];
-        let src = mutate(text, &ops);
+        let src = crate::mutate::mutate(text, &ops, &DAMAGE);
         let path = path.clone();
         let r = small_stack(move || parse_str(&src, &path).map(|n| n.to_zml()));
         match r {
