@@ -6,6 +6,8 @@
 //! spatiotemporal values → Table III, Fig. 4, Fig. 5 against the normative data embedded from
 //! `models/normative/`.
 
+/// The study over several seeds: Table III's median and range, gains, claims, a dot plot.
+pub mod aggregate;
 /// The CPG figure (issue 18): every neuron over two strides, gait beside free run.
 pub mod cpg_figure;
 mod csv;
@@ -43,4 +45,4 @@ pub use table3::{
     STUDY_GH2010, STUDY_TABLE3,
 };
 pub use trace::{GaitEvent, GaitSummary, GaitTrace, MuscleTrace, Series, LEFT, RIGHT};
-pub use writer::{write_report, write_report_with, ReportFiles, ReportOptions};
+pub use writer::{table3_rows, write_report, write_report_with, ReportFiles, ReportOptions};

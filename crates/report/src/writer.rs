@@ -80,17 +80,7 @@ pub fn write_report_with(
     let names = file_stems(&analysed);
 
     // Table III (+ walk ratio).
-    let mut rows: Vec<Table3Row> = analysed
-        .iter()
-        .map(|(t, s)| Table3Row {
-            controller: t.controller.clone(),
-            stage: t.stage.clone(),
-            label: t.label.clone(),
-            ours: spatiotemporal(t, s),
-            strides: s.strides.len(),
-            fell: t.summary.fell,
-        })
-        .collect();
+    let mut rows: Vec<Table3Row> = analysed.iter().map(|(t, s)| table3_row(t, s)).collect();
     sort_rows(&mut rows);
     let table3_md = out_dir.join("table3.md");
     let table3_csv_path = out_dir.join("table3.csv");
@@ -183,6 +173,32 @@ pub fn write_report_with(
         rows,
         warnings,
     })
+}
+
+fn table3_row(t: &GaitTrace, s: &StrideAnalysis) -> Table3Row {
+    Table3Row {
+        controller: t.controller.clone(),
+        stage: t.stage.clone(),
+        label: t.label.clone(),
+        ours: spatiotemporal(t, s),
+        strides: s.strides.len(),
+        fell: t.summary.fell,
+    }
+}
+
+/// Table III's rows of `traces`, exactly as [`write_report_with`] computes them (sorted);
+/// traces that cannot be analysed are left out, one line each in the second value.
+pub fn table3_rows(traces: &[GaitTrace], opts: &StrideOptions) -> (Vec<Table3Row>, Vec<String>) {
+    let mut rows = Vec::new();
+    let mut left_out = Vec::new();
+    for t in traces {
+        match analyze_strides(t, opts) {
+            Ok(s) => rows.push(table3_row(t, &s)),
+            Err(e) => left_out.push(format!("{}: {e}", t.label)),
+        }
+    }
+    sort_rows(&mut rows);
+    (rows, left_out)
 }
 
 fn write(path: &Path, text: &str) -> Result<()> {

@@ -1,0 +1,1349 @@
+//! The study over several seeds (issue 13): Table III with the median and range over seeds,
+//! the seeds inside the normal ranges, the velocity gains with a bootstrap interval, the
+//! study's claims as counts, robustness and CPG validity per seed, and a dot plot of the
+//! velocity by stage.
+//!
+//! Knows nothing of study folders: the caller fills one [`SeedResult`] per seed (the study
+//! crate does, from each seed's traces and `study.json`).
+
+use crate::error::Result;
+use crate::figures::{e, plot_err, tick};
+use crate::normative::Normative;
+use crate::table3::{study_values, StudyStage, StudyValues};
+use plotters::prelude::*;
+use rand_chacha::rand_core::{RngCore, SeedableRng};
+use serde::Serialize;
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+/// The controllers of the study, in its order.
+pub const CONTROLLERS: [&str; 2] = ["UBG", "TLU"];
+
+/// Where a seed's values for a stage come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum Source {
+    /// The seed's gait trace, stride analysis as its own Table III.
+    Trace,
+    /// `study.json`'s replay summary (heel strikes over the whole run).
+    Replay,
+}
+
+/// One seed's result of one stage of one controller.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SeedStage {
+    /// Gait velocity [m/s].
+    pub velocity_mps: f64,
+    /// Step frequency [Hz].
+    pub step_frequency_hz: f64,
+    /// Step length [m].
+    pub step_length_m: f64,
+    pub source: Source,
+    /// Whether the re-simulated result fell before the end.
+    pub fell: bool,
+    /// The CPG validity rule's verdict (issue 18; None: no rule or no verdict).
+    pub valid: Option<bool>,
+    /// A velocity step's nested check (not below a nested, smaller step); `Some(false)`:
+    /// reported as a failure.
+    pub nested_ok: Option<bool>,
+    /// Optimization attempts (restarts included), when recorded.
+    pub attempts: Option<u32>,
+}
+
+impl SeedStage {
+    /// Walk ratio = step length / step frequency [m·s].
+    pub fn walk_ratio_m_s(&self) -> f64 {
+        self.step_length_m / self.step_frequency_hz
+    }
+
+    fn get(&self, q: Quantity) -> f64 {
+        match q {
+            Quantity::Velocity => self.velocity_mps,
+            Quantity::Frequency => self.step_frequency_hz,
+            Quantity::Length => self.step_length_m,
+            Quantity::WalkRatio => self.walk_ratio_m_s(),
+        }
+    }
+}
+
+/// The robustness stage's outcome of one seed and controller (§3.7.4).
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct SeedRobustness {
+    /// Switch times at which the chosen solution walks.
+    pub walking: Option<usize>,
+    /// Switch times tried (10 in the study).
+    pub of: usize,
+    /// Whether the choice meets the minimum.
+    pub robust: Option<bool>,
+    /// The chosen generation of the full run.
+    pub chosen_generation: Option<u64>,
+    /// Why it was chosen, when recorded.
+    pub reason: Option<String>,
+}
+
+/// One seed's results of one controller.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct SeedController {
+    pub stages: BTreeMap<StudyStage, SeedStage>,
+    pub robustness: Option<SeedRobustness>,
+}
+
+/// One seed's results, controllers keyed `UBG`, `TLU`.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct SeedResult {
+    pub seed: u64,
+    pub controllers: BTreeMap<String, SeedController>,
+}
+
+impl SeedResult {
+    fn stage(&self, ctrl: &str, st: StudyStage) -> Option<&SeedStage> {
+        self.controllers.get(ctrl).and_then(|c| c.stages.get(&st))
+    }
+}
+
+/// Bootstrap settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct AggregateOptions {
+    /// Percentile-bootstrap resamples of each median.
+    pub resamples: usize,
+    /// The bootstrap generator's seed (ChaCha20): the same data give the same interval.
+    pub seed: u64,
+}
+
+impl Default for AggregateOptions {
+    fn default() -> Self {
+        AggregateOptions {
+            resamples: 10_000,
+            seed: 13,
+        }
+    }
+}
+
+/// Median, min and max of a sample.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Stats {
+    pub n: usize,
+    pub median: f64,
+    pub min: f64,
+    pub max: f64,
+}
+
+/// The median (mean of the middle two for an even count) of the finite values; None if none.
+pub fn median(values: &[f64]) -> Option<f64> {
+    let mut v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    Some(if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    })
+}
+
+/// [`Stats`] of the finite values; None if none.
+pub fn stats(values: &[f64]) -> Option<Stats> {
+    let v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    Some(Stats {
+        n: v.len(),
+        median: median(&v)?,
+        min: v.iter().copied().fold(f64::INFINITY, f64::min),
+        max: v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+    })
+}
+
+/// Percentile-bootstrap interval of the median at `level` (e.g. 0.95): `resamples` resamples
+/// with replacement drawn by ChaCha20 seeded with `seed`, the medians sorted, the
+/// (1 − level)/2 and (1 + level)/2 quantiles (linear interpolation). Indices are
+/// `next_u64() % n` (bias below n / 2⁶⁴). None with fewer than 2 finite values.
+pub fn bootstrap_median_ci(
+    values: &[f64],
+    resamples: usize,
+    seed: u64,
+    level: f64,
+) -> Option<(f64, f64)> {
+    let v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    let n = v.len();
+    if n < 2 || resamples == 0 {
+        return None;
+    }
+    let mut rng = rand_chacha::ChaCha20Rng::seed_from_u64(seed);
+    let mut meds = Vec::with_capacity(resamples);
+    let mut buf = vec![0.0; n];
+    for _ in 0..resamples {
+        for b in buf.iter_mut() {
+            *b = v[(rng.next_u64() % n as u64) as usize];
+        }
+        meds.push(median(&buf).expect("finite"));
+    }
+    meds.sort_by(f64::total_cmp);
+    let q = |p: f64| {
+        let x = p * (meds.len() - 1) as f64;
+        let (i, f) = (x.floor() as usize, x - x.floor());
+        let j = (i + 1).min(meds.len() - 1);
+        meds[i] + f * (meds[j] - meds[i])
+    };
+    Some((q((1.0 - level) / 2.0), q((1.0 + level) / 2.0)))
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Quantity {
+    Velocity,
+    Frequency,
+    Length,
+    WalkRatio,
+}
+
+const QUANTITIES: [(Quantity, &str, &str, &str); 4] = [
+    (Quantity::Velocity, "walking_speed", "Gait velocity", "m/s"),
+    (Quantity::Frequency, "step_frequency", "Step freq.", "Hz"),
+    (Quantity::Length, "step_length", "Step length", "m"),
+    (Quantity::WalkRatio, "walk_ratio", "Walk ratio", "m·s"),
+];
+
+fn study_of(s: &StudyValues, q: Quantity) -> f64 {
+    match q {
+        Quantity::Velocity => s.velocity_mps,
+        Quantity::Frequency => s.step_frequency_hz,
+        Quantity::Length => s.step_length_m,
+        Quantity::WalkRatio => s.step_length_m / s.step_frequency_hz,
+    }
+}
+
+/// One cell row of the aggregated Table III: a controller and stage over the seeds.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct CellRow {
+    pub controller: String,
+    pub stage: StudyStage,
+    /// Seeds with this stage, and their seeds.
+    pub seeds: Vec<u64>,
+    /// Velocity [m/s], step frequency [Hz], step length [m], walk ratio [m·s].
+    pub velocity: Option<Stats>,
+    pub step_frequency: Option<Stats>,
+    pub step_length: Option<Stats>,
+    pub walk_ratio: Option<Stats>,
+    /// Seeds inside all three normal ranges (velocity, step frequency, step length).
+    pub in_normal_ranges: usize,
+    pub fell: usize,
+    /// Seeds whose nested check failed (`nested_ok == false`).
+    pub nested_failures: usize,
+    /// Seeds whose CPG validity verdict is invalid / has a verdict at all.
+    pub cpg_invalid: usize,
+    pub cpg_verdicts: usize,
+    /// Seeds whose values come from the trace (the rest: `study.json` replays).
+    pub from_trace: usize,
+    pub study: Option<StudyValues>,
+}
+
+/// The velocity gain of a velocity step over the two-step solution, over seeds.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct GainRow {
+    pub controller: String,
+    pub stage: StudyStage,
+    /// Per seed with both stages: (seed, step velocity − two-step velocity [m/s]).
+    pub gains: Vec<(u64, f64)>,
+    pub stats: Option<Stats>,
+    /// Percentile-bootstrap 95 % interval of the median [m/s].
+    pub ci95: Option<(f64, f64)>,
+    /// The study's gain from its published Table III [m/s].
+    pub study: Option<f64>,
+}
+
+/// A claim of the study, counted over the seeds with both controllers and the stages it needs.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Claim {
+    pub text: String,
+    /// Seeds where it holds.
+    pub holds: Vec<u64>,
+    /// Seeds where it does not.
+    pub fails: Vec<u64>,
+    /// Seeds with both controllers that miss a stage it needs (not counted).
+    pub missing: Vec<u64>,
+}
+
+impl Claim {
+    /// k of N.
+    pub fn k(&self) -> usize {
+        self.holds.len()
+    }
+    pub fn n(&self) -> usize {
+        self.holds.len() + self.fails.len()
+    }
+}
+
+/// Everything [`write_aggregate`] writes.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Aggregate {
+    pub seeds: Vec<u64>,
+    pub cells: Vec<CellRow>,
+    pub gains: Vec<GainRow>,
+    pub claims: Vec<Claim>,
+    pub options: AggregateOptions,
+    /// Normal ranges used (velocity, step frequency, step length): (min, max).
+    pub normal_ranges: [(f64, f64); 3],
+}
+
+fn controllers_of(seeds: &[SeedResult]) -> Vec<String> {
+    let mut cs: Vec<String> = seeds
+        .iter()
+        .flat_map(|s| s.controllers.keys().cloned())
+        .collect();
+    cs.sort_by_key(|c| {
+        (
+            CONTROLLERS.iter().position(|x| x == c).unwrap_or(9),
+            c.clone(),
+        )
+    });
+    cs.dedup();
+    cs
+}
+
+/// The stage pairs a claim compares, and its test.
+type ClaimTest = fn(&SeedResult) -> Option<bool>;
+
+fn rel(a: f64, b: f64) -> f64 {
+    (a - b) / b
+}
+
+/// The three claims of the study (§4–5) as per-seed tests; None: a stage is missing.
+fn claims() -> Vec<(&'static str, ClaimTest)> {
+    use StudyStage::*;
+    vec![
+        ("TLU step-1 velocity > UBG step-3 velocity", |s| {
+            Some(s.stage("TLU", Step1)?.velocity_mps > s.stage("UBG", Step3)?.velocity_mps)
+        }),
+        (
+            "TLU step-1 gain > UBG step-3 gain (over each one's two-step solution)",
+            |s| {
+                let t = s.stage("TLU", Step1)?.velocity_mps - s.stage("TLU", TwoStep)?.velocity_mps;
+                let u = s.stage("UBG", Step3)?.velocity_mps - s.stage("UBG", TwoStep)?.velocity_mps;
+                Some(t > u)
+            },
+        ),
+        (
+            "TLU raises both step frequency and step length (step 3 vs two-step) while UBG mostly \
+             lengthens the step (relative length gain > relative frequency gain)",
+            |s| {
+                let (t0, t3) = (s.stage("TLU", TwoStep)?, s.stage("TLU", Step3)?);
+                let (u0, u3) = (s.stage("UBG", TwoStep)?, s.stage("UBG", Step3)?);
+                let tlu = t3.step_frequency_hz > t0.step_frequency_hz
+                    && t3.step_length_m > t0.step_length_m;
+                let ubg = rel(u3.step_length_m, u0.step_length_m)
+                    > rel(u3.step_frequency_hz, u0.step_frequency_hz);
+                Some(tlu && ubg)
+            },
+        ),
+        (
+            "  of which: TLU raises both step frequency and step length",
+            |s| {
+                let (t0, t3) = (s.stage("TLU", TwoStep)?, s.stage("TLU", Step3)?);
+                Some(
+                    t3.step_frequency_hz > t0.step_frequency_hz
+                        && t3.step_length_m > t0.step_length_m,
+                )
+            },
+        ),
+        ("  of which: UBG mostly lengthens the step", |s| {
+            let (u0, u3) = (s.stage("UBG", TwoStep)?, s.stage("UBG", Step3)?);
+            Some(
+                rel(u3.step_length_m, u0.step_length_m)
+                    > rel(u3.step_frequency_hz, u0.step_frequency_hz),
+            )
+        }),
+    ]
+}
+
+/// Aggregates the seeds (sorted by seed in the result).
+pub fn aggregate(seeds: &[SeedResult], norm: &Normative, opts: &AggregateOptions) -> Aggregate {
+    let mut seeds: Vec<SeedResult> = seeds.to_vec();
+    seeds.sort_by_key(|s| s.seed);
+    let range = |q: &str| {
+        norm.range(q)
+            .map_or((f64::NEG_INFINITY, f64::INFINITY), |r| (r.min, r.max))
+    };
+    let ranges = [
+        range("walking_speed"),
+        range("step_frequency"),
+        range("step_length"),
+    ];
+    let inside = |x: f64, (a, b): (f64, f64)| x >= a && x <= b;
+    let mut cells = Vec::new();
+    let mut gains = Vec::new();
+    for c in controllers_of(&seeds) {
+        for st in StudyStage::ALL {
+            let have: Vec<(u64, &SeedStage)> = seeds
+                .iter()
+                .filter_map(|s| s.stage(&c, st).map(|x| (s.seed, x)))
+                .collect();
+            let q = |q: Quantity| stats(&have.iter().map(|(_, x)| x.get(q)).collect::<Vec<_>>());
+            cells.push(CellRow {
+                controller: c.clone(),
+                stage: st,
+                seeds: have.iter().map(|(s, _)| *s).collect(),
+                velocity: q(Quantity::Velocity),
+                step_frequency: q(Quantity::Frequency),
+                step_length: q(Quantity::Length),
+                walk_ratio: q(Quantity::WalkRatio),
+                in_normal_ranges: have
+                    .iter()
+                    .filter(|(_, x)| {
+                        inside(x.velocity_mps, ranges[0])
+                            && inside(x.step_frequency_hz, ranges[1])
+                            && inside(x.step_length_m, ranges[2])
+                    })
+                    .count(),
+                fell: have.iter().filter(|(_, x)| x.fell).count(),
+                nested_failures: have
+                    .iter()
+                    .filter(|(_, x)| x.nested_ok == Some(false))
+                    .count(),
+                cpg_invalid: have.iter().filter(|(_, x)| x.valid == Some(false)).count(),
+                cpg_verdicts: have.iter().filter(|(_, x)| x.valid.is_some()).count(),
+                from_trace: have
+                    .iter()
+                    .filter(|(_, x)| x.source == Source::Trace)
+                    .count(),
+                study: study_values(&c, stage_key(st)),
+            });
+            if st == StudyStage::TwoStep {
+                continue;
+            }
+            let g: Vec<(u64, f64)> = seeds
+                .iter()
+                .filter_map(|s| {
+                    Some((
+                        s.seed,
+                        s.stage(&c, st)?.velocity_mps
+                            - s.stage(&c, StudyStage::TwoStep)?.velocity_mps,
+                    ))
+                })
+                .collect();
+            let gv: Vec<f64> = g.iter().map(|x| x.1).collect();
+            let study = study_values(&c, stage_key(st))
+                .zip(study_values(&c, stage_key(StudyStage::TwoStep)))
+                .map(|(a, b)| a.velocity_mps - b.velocity_mps);
+            gains.push(GainRow {
+                controller: c.clone(),
+                stage: st,
+                stats: stats(&gv),
+                ci95: bootstrap_median_ci(&gv, opts.resamples, opts.seed, 0.95),
+                gains: g,
+                study,
+            });
+        }
+    }
+    let both: Vec<&SeedResult> = seeds
+        .iter()
+        .filter(|s| CONTROLLERS.iter().all(|c| s.controllers.contains_key(*c)))
+        .collect();
+    let claims = claims()
+        .into_iter()
+        .map(|(text, test)| {
+            let mut c = Claim {
+                text: text.to_string(),
+                holds: vec![],
+                fails: vec![],
+                missing: vec![],
+            };
+            for s in &both {
+                match test(s) {
+                    Some(true) => c.holds.push(s.seed),
+                    Some(false) => c.fails.push(s.seed),
+                    None => c.missing.push(s.seed),
+                }
+            }
+            c
+        })
+        .collect();
+    Aggregate {
+        seeds: seeds.iter().map(|s| s.seed).collect(),
+        cells,
+        gains,
+        claims,
+        options: *opts,
+        normal_ranges: ranges,
+    }
+}
+
+/// The stage word [`study_values`] understands.
+fn stage_key(st: StudyStage) -> &'static str {
+    match st {
+        StudyStage::Reflex => "reflex",
+        StudyStage::TwoStep => "two-step",
+        StudyStage::Step1 => "step1",
+        StudyStage::Step2 => "step2",
+        StudyStage::Step3 => "step3",
+    }
+}
+
+fn f2(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:.2}")
+    } else {
+        "n/a".into()
+    }
+}
+
+fn seed_list(v: &[u64]) -> String {
+    if v.is_empty() {
+        "none".into()
+    } else {
+        v.iter()
+            .map(|s| s.to_string())
+            .collect::<Vec<_>>()
+            .join(", ")
+    }
+}
+
+fn short(st: StudyStage) -> &'static str {
+    match st {
+        StudyStage::Reflex => "reflex",
+        StudyStage::TwoStep => "two-step",
+        StudyStage::Step1 => "step 1",
+        StudyStage::Step2 => "step 2",
+        StudyStage::Step3 => "step 3",
+    }
+}
+
+/// The Markdown of `table3-seeds.md`.
+pub fn markdown(a: &Aggregate, seeds: &[SeedResult]) -> String {
+    let mut md = String::new();
+    let n_trace: usize = a.cells.iter().map(|c| c.from_trace).sum();
+    let n_all: usize = a.cells.iter().map(|c| c.seeds.len()).sum();
+    let _ = writeln!(md, "# Table III over seeds\n");
+    let _ = writeln!(
+        md,
+        "{} seeds ({}). Each cell: the median over the seeds that have the stage, and the range \
+         (min–max); *study*: the published Table III (reference values). Per-seed values: \
+         {n_trace} of {n_all} seed-stages from the seed's gait trace (stride analysis, as the \
+         seed's own Table III), {} from `study.json`'s replay summaries (heel strikes over the \
+         whole run; a trace too short to analyse, or missing). Normal ranges: Finley & Cody \
+         (1970), as the study cites: velocity {:.2}–{:.2} m/s, step frequency {:.2}–{:.2} Hz, \
+         step length {:.2}–{:.2} m. *in ranges*: seeds inside all three. *nested fail*: velocity \
+         steps that ended below a nested, smaller step (reported as failures; their values are \
+         still in the cells). *CPG invalid*: seeds whose result fails the CPG validity rule, of \
+         those with a verdict.\n",
+        a.seeds.len(),
+        seed_list(&a.seeds),
+        n_all - n_trace,
+        a.normal_ranges[0].0,
+        a.normal_ranges[0].1,
+        a.normal_ranges[1].0,
+        a.normal_ranges[1].1,
+        a.normal_ranges[2].0,
+        a.normal_ranges[2].1,
+    );
+    md.push_str("| Controller | Stage | N seeds |");
+    for (_, _, name, unit) in QUANTITIES {
+        let _ = write!(md, " {name} ({unit}) median | range | study |");
+    }
+    md.push_str(" in ranges | fell | nested fail | CPG invalid |\n|---|---|---|");
+    md.push_str(&"---|---|---|".repeat(4));
+    md.push_str("---|---|---|---|\n");
+    for c in &a.cells {
+        let _ = write!(
+            md,
+            "| {} | {} | {} |",
+            c.controller,
+            c.stage.title(),
+            c.seeds.len()
+        );
+        for (q, _, _, _) in QUANTITIES {
+            let s = match q {
+                Quantity::Velocity => c.velocity,
+                Quantity::Frequency => c.step_frequency,
+                Quantity::Length => c.step_length,
+                Quantity::WalkRatio => c.walk_ratio,
+            };
+            let study = c.study.map_or("—".into(), |v| f2(study_of(&v, q)));
+            match s {
+                Some(s) => {
+                    let _ = write!(
+                        md,
+                        " {} | {}–{} | {study} |",
+                        f2(s.median),
+                        f2(s.min),
+                        f2(s.max)
+                    );
+                }
+                None => {
+                    let _ = write!(md, " — | — | {study} |");
+                }
+            }
+        }
+        let _ = writeln!(
+            md,
+            " {}/{} | {} | {} | {}/{} |",
+            c.in_normal_ranges,
+            c.seeds.len(),
+            c.fell,
+            c.nested_failures,
+            c.cpg_invalid,
+            c.cpg_verdicts
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\n## Velocity gain over the two-step solution\n\nPer seed: step velocity − the same seed's \
+         two-step velocity. Median over seeds with a percentile-bootstrap 95 % interval ({} \
+         resamples, ChaCha20 seed {}; none with fewer than 2 seeds); *study*: from its published \
+         Table III.\n",
+        a.options.resamples, a.options.seed
+    );
+    md.push_str("| Controller | Step | N seeds | median gain (m/s) | 95 % CI | range | study |\n|---|---|---|---|---|---|---|\n");
+    for g in &a.gains {
+        let (med, range) = g.stats.map_or(("—".into(), "—".into()), |s| {
+            (
+                format!("{:+.3}", s.median),
+                format!("{:+.3} to {:+.3}", s.min, s.max),
+            )
+        });
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {med} | {} | {range} | {} |",
+            g.controller,
+            short(g.stage),
+            g.gains.len(),
+            g.ci95
+                .map_or("—".into(), |(lo, hi)| format!("{lo:+.3} to {hi:+.3}")),
+            g.study.map_or("—".into(), |x| format!("{x:+.2}"))
+        );
+    }
+    let both = a.claims.first().map_or(0, |c| c.n() + c.missing.len());
+    let _ = writeln!(
+        md,
+        "\n## The study's claims, over the {both} seeds with both controllers\n\nN: the seeds with \
+         both controllers and every stage the claim compares (a missing stage is not counted).\n"
+    );
+    for c in &a.claims {
+        let _ = writeln!(
+            md,
+            "- {}: **{} of {}** (holds: {}; fails: {}{})",
+            c.text.trim_start(),
+            c.k(),
+            c.n(),
+            seed_list(&c.holds),
+            seed_list(&c.fails),
+            if c.missing.is_empty() {
+                String::new()
+            } else {
+                format!("; missing a stage: {}", seed_list(&c.missing))
+            }
+        );
+    }
+    // Per seed.
+    md.push_str(
+        "\n## Per seed\n\nVelocity (m/s) / step frequency (Hz) / step length (m); \
+                 *r*: from the replay summary, not the trace; *fell*, *NESTED FAIL* (attempts), \
+                 *CPG INVALID* / *valid* (the rule's verdict). Robustness: switch times that walk \
+                 (of those tried), the chosen generation of the full run, and why.\n\n",
+    );
+    md.push_str("| Seed | Controller | two-step | step 1 | step 2 | step 3 | robustness | chosen generation | reason |\n|---|---|---|---|---|---|---|---|---|\n");
+    let mut seeds: Vec<&SeedResult> = seeds.iter().collect();
+    seeds.sort_by_key(|s| s.seed);
+    for s in seeds {
+        for c in controllers_of(std::slice::from_ref(s)) {
+            let sc = &s.controllers[&c];
+            let _ = write!(md, "| {} | {} |", s.seed, c);
+            for st in StudyStage::ALL {
+                match sc.stages.get(&st) {
+                    None => md.push_str(" missing |"),
+                    Some(x) => {
+                        let mut notes = Vec::new();
+                        if x.source == Source::Replay {
+                            notes.push("r".to_string());
+                        }
+                        if x.fell {
+                            notes.push("fell".into());
+                        }
+                        if x.nested_ok == Some(false) {
+                            notes.push("NESTED FAIL".into());
+                        }
+                        if let Some(n) = x.attempts {
+                            notes.push(format!("{n} attempts"));
+                        }
+                        match x.valid {
+                            Some(true) => notes.push("valid".into()),
+                            Some(false) => notes.push("CPG INVALID".into()),
+                            None => {}
+                        }
+                        let _ = write!(
+                            md,
+                            " {} / {} / {}{} |",
+                            f2(x.velocity_mps),
+                            f2(x.step_frequency_hz),
+                            f2(x.step_length_m),
+                            if notes.is_empty() {
+                                String::new()
+                            } else {
+                                format!(" ({})", notes.join(", "))
+                            }
+                        );
+                    }
+                }
+            }
+            match &sc.robustness {
+                None => md.push_str(" — | — | — |\n"),
+                Some(r) => {
+                    let _ = writeln!(
+                        md,
+                        " {}{} | {} | {} |",
+                        r.walking.map_or("—".into(), |w| format!("{w}/{}", r.of)),
+                        match r.robust {
+                            Some(false) => " (below the minimum)",
+                            _ => "",
+                        },
+                        r.chosen_generation.map_or("—".into(), |g| g.to_string()),
+                        r.reason.as_deref().unwrap_or("—").replace('|', "/")
+                    );
+                }
+            }
+        }
+    }
+    md
+}
+
+fn csv_num(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v:.4}")
+    } else {
+        String::new()
+    }
+}
+
+/// `table3-seeds.csv`: tidy, one line per controller, stage and quantity (the velocity
+/// gains as quantity `velocity_gain`, with their interval).
+pub fn csv(a: &Aggregate) -> String {
+    let mut s = String::from(
+        "controller,stage,quantity,unit,n_seeds,median,min,max,ci95_low,ci95_high,study_published,normal_min,normal_max,seeds_in_all_normal_ranges,fell,nested_failures,cpg_invalid,from_trace\n",
+    );
+    for c in &a.cells {
+        for (i, (q, name, _, unit)) in QUANTITIES.iter().enumerate() {
+            let st = match q {
+                Quantity::Velocity => c.velocity,
+                Quantity::Frequency => c.step_frequency,
+                Quantity::Length => c.step_length,
+                Quantity::WalkRatio => c.walk_ratio,
+            };
+            let (lo, hi) = a
+                .normal_ranges
+                .get(i)
+                .map_or((String::new(), String::new()), |r| {
+                    (csv_num(r.0), csv_num(r.1))
+                });
+            let _ = writeln!(
+                s,
+                "{},{},{},{},{},{},{},{},,,{},{},{},{},{},{},{},{}",
+                c.controller,
+                stage_key(c.stage),
+                name,
+                unit.replace('·', "*"),
+                c.seeds.len(),
+                st.map_or(String::new(), |x| csv_num(x.median)),
+                st.map_or(String::new(), |x| csv_num(x.min)),
+                st.map_or(String::new(), |x| csv_num(x.max)),
+                c.study.map_or(String::new(), |v| csv_num(study_of(&v, *q))),
+                lo,
+                hi,
+                c.in_normal_ranges,
+                c.fell,
+                c.nested_failures,
+                c.cpg_invalid,
+                c.from_trace
+            );
+        }
+    }
+    for g in &a.gains {
+        let _ = writeln!(
+            s,
+            "{},{},velocity_gain,m/s,{},{},{},{},{},{},{},,,,,,,",
+            g.controller,
+            stage_key(g.stage),
+            g.gains.len(),
+            g.stats.map_or(String::new(), |x| csv_num(x.median)),
+            g.stats.map_or(String::new(), |x| csv_num(x.min)),
+            g.stats.map_or(String::new(), |x| csv_num(x.max)),
+            g.ci95.map_or(String::new(), |x| csv_num(x.0)),
+            g.ci95.map_or(String::new(), |x| csv_num(x.1)),
+            g.study.map_or(String::new(), csv_num),
+        );
+    }
+    s
+}
+
+/// `table3-seeds-per-seed.csv`: one line per seed, controller and stage.
+pub fn per_seed_csv(seeds: &[SeedResult]) -> String {
+    let mut s = String::from(
+        "seed,controller,stage,velocity_mps,step_frequency_hz,step_length_m,walk_ratio_m_s,source,fell,cpg_valid,nested_ok,attempts,robustness_walking,robustness_of,chosen_generation\n",
+    );
+    let mut v: Vec<&SeedResult> = seeds.iter().collect();
+    v.sort_by_key(|s| s.seed);
+    let o = |x: Option<String>| x.unwrap_or_default();
+    for sr in v {
+        for (c, sc) in &sr.controllers {
+            for (st, x) in &sc.stages {
+                let r = sc.robustness.as_ref();
+                let _ = writeln!(
+                    s,
+                    "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                    sr.seed,
+                    c,
+                    stage_key(*st),
+                    csv_num(x.velocity_mps),
+                    csv_num(x.step_frequency_hz),
+                    csv_num(x.step_length_m),
+                    csv_num(x.walk_ratio_m_s()),
+                    if x.source == Source::Trace {
+                        "trace"
+                    } else {
+                        "replay"
+                    },
+                    x.fell,
+                    o(x.valid.map(|b| b.to_string())),
+                    o(x.nested_ok.map(|b| b.to_string())),
+                    o(x.attempts.map(|b| b.to_string())),
+                    o(r.and_then(|r| r.walking).map(|b| b.to_string())),
+                    o(r.map(|r| r.of.to_string())),
+                    o(r.and_then(|r| r.chosen_generation).map(|b| b.to_string())),
+                );
+            }
+        }
+    }
+    s
+}
+
+// As the per-seed figures: UBG red, TLU blue.
+const UBG_C: RGBColor = RGBColor(214, 39, 40);
+const TLU_C: RGBColor = RGBColor(31, 119, 180);
+const OTHER_C: [RGBColor; 3] = [
+    RGBColor(44, 160, 44),
+    RGBColor(255, 127, 14),
+    RGBColor(148, 103, 189),
+];
+
+fn colour(c: &str, i: usize) -> RGBColor {
+    match c {
+        "UBG" => UBG_C,
+        "TLU" => TLU_C,
+        _ => OTHER_C[i % OTHER_C.len()],
+    }
+}
+
+/// `fig-seeds-velocity.svg`: one dot per seed, velocity by stage, one colour per controller
+/// (side by side within a stage), over the shaded normal band, the study's values as bars.
+/// A seed whose result fell or failed its nested check is a hollow dot.
+pub fn write_velocity_figure(path: &Path, a: &Aggregate, seeds: &[SeedResult]) -> Result<()> {
+    let err = plot_err(path);
+    let ctrls = controllers_of(seeds);
+    let nc = ctrls.len().max(1);
+    let band = a.normal_ranges[0];
+    let mut vals: Vec<f64> = seeds
+        .iter()
+        .flat_map(|s| s.controllers.values().flat_map(|c| c.stages.values()))
+        .map(|x| x.velocity_mps)
+        .filter(|v| v.is_finite())
+        .collect();
+    vals.extend(crate::table3::STUDY_TABLE3.iter().map(|r| r.velocity_mps));
+    if band.0.is_finite() {
+        vals.extend([band.0, band.1]);
+    }
+    let lo = vals.iter().copied().fold(f64::INFINITY, f64::min);
+    let hi = vals.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let pad = ((hi - lo) * 0.08).max(0.05);
+    // Head room above the data for the legend (upper left).
+    let (ylo, yhi) = ((lo - pad).max(0.0).min(lo), hi + pad + 0.35 * (hi - lo));
+    // Each stage a slot of width 1; controllers at offsets within it.
+    let width = 0.7 / nc as f64;
+    let x_of = |stage_i: usize, ci: usize| stage_i as f64 - 0.35 + width * (ci as f64 + 0.5);
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, (1000, 620)).into_drawing_area();
+        root.fill(&WHITE).map_err(e).map_err(&err)?;
+        let mut chart = ChartBuilder::on(&root)
+            .caption(
+                format!(
+                    "Gait velocity by stage, one dot per seed ({} seeds)",
+                    a.seeds.len()
+                ),
+                ("sans-serif", 22),
+            )
+            .margin(20)
+            .x_label_area_size(50)
+            .y_label_area_size(70)
+            .build_cartesian_2d(-0.5f64..3.5f64, ylo..yhi)
+            .map_err(e)
+            .map_err(&err)?;
+        chart
+            .configure_mesh()
+            .disable_x_mesh()
+            .x_labels(0)
+            .y_desc("gait velocity (m/s)")
+            .y_label_formatter(&tick)
+            .label_style(("sans-serif", 15))
+            .draw()
+            .map_err(e)
+            .map_err(&err)?;
+        if band.0.is_finite() {
+            chart
+                .draw_series(std::iter::once(Rectangle::new(
+                    [(-0.5, band.0), (3.5, band.1)],
+                    RGBColor(120, 190, 120).mix(0.18).filled(),
+                )))
+                .map_err(e)
+                .map_err(&err)?
+                .label(format!(
+                    "normal range {:.2}–{:.2} m/s (Finley & Cody 1970)",
+                    band.0, band.1
+                ))
+                .legend(|(x, y)| {
+                    Rectangle::new(
+                        [(x, y - 6), (x + 16, y + 6)],
+                        RGBColor(120, 190, 120).mix(0.35).filled(),
+                    )
+                });
+        }
+        for (si, st) in StudyStage::ALL.iter().enumerate() {
+            // Stage name under the slot.
+            let (px, py) = chart.backend_coord(&(si as f64, ylo));
+            root.draw(&Text::new(
+                short(*st).to_string(),
+                (px - 28, py + 12),
+                ("sans-serif", 16).into_font(),
+            ))
+            .map_err(e)
+            .map_err(&err)?;
+        }
+        for (ci, c) in ctrls.iter().enumerate() {
+            let col = colour(c, ci);
+            let mut filled = Vec::new();
+            let mut hollow = Vec::new();
+            for (si, st) in StudyStage::ALL.iter().enumerate() {
+                let have: Vec<&SeedStage> = seeds.iter().filter_map(|s| s.stage(c, *st)).collect();
+                let m = have.len().max(1);
+                for (k, x) in have.iter().enumerate() {
+                    // Spread the seeds across the controller's slot (deterministic).
+                    let dx = if m == 1 {
+                        0.0
+                    } else {
+                        width * 0.6 * (k as f64 / (m - 1) as f64 - 0.5)
+                    };
+                    let p = (x_of(si, ci) + dx, x.velocity_mps);
+                    if x.fell || x.nested_ok == Some(false) {
+                        hollow.push(p);
+                    } else {
+                        filled.push(p);
+                    }
+                }
+            }
+            chart
+                .draw_series(
+                    filled
+                        .iter()
+                        .map(|&p| Circle::new(p, 5, col.mix(0.8).filled())),
+                )
+                .map_err(e)
+                .map_err(&err)?
+                .label(format!("{c}, one dot per seed"))
+                .legend(move |(x, y)| Circle::new((x + 8, y), 5, col.filled()));
+            chart
+                .draw_series(
+                    hollow
+                        .iter()
+                        .map(|&p| Circle::new(p, 5, col.stroke_width(2))),
+                )
+                .map_err(e)
+                .map_err(&err)?;
+            // The study's published value: a black-edged bar across the controller's slot.
+            let bars: Vec<(f64, f64)> = StudyStage::ALL
+                .iter()
+                .enumerate()
+                .filter_map(|(si, st)| {
+                    study_values(c, stage_key(*st)).map(|v| (x_of(si, ci), v.velocity_mps))
+                })
+                .collect();
+            chart
+                .draw_series(bars.iter().map(|&(x, y)| {
+                    PathElement::new(
+                        vec![(x - width * 0.45, y), (x + width * 0.45, y)],
+                        col.stroke_width(4),
+                    )
+                }))
+                .map_err(e)
+                .map_err(&err)?
+                .label(format!("{c}, study (published Table III)"))
+                .legend(move |(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 16, y)], col.stroke_width(4))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .background_style(WHITE.mix(0.9))
+            .border_style(BLACK.mix(0.4))
+            .label_font(("sans-serif", 14))
+            .draw()
+            .map_err(e)
+            .map_err(&err)?;
+        root.draw(&Text::new(
+            "hollow: the result fell or failed its nested check".to_string(),
+            (90, 598),
+            ("sans-serif", 13).into_font(),
+        ))
+        .map_err(e)
+        .map_err(&err)?;
+        root.present().map_err(e).map_err(&err)?;
+    }
+    crate::error::write_atomic(path, svg.as_bytes())
+}
+
+/// What [`write_aggregate`] wrote.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct AggregateFiles {
+    pub table_md: PathBuf,
+    pub table_csv: PathBuf,
+    pub per_seed_csv: PathBuf,
+    pub figure: PathBuf,
+    pub aggregate: Aggregate,
+}
+
+/// Writes `table3-seeds.md`, `table3-seeds.csv`, `table3-seeds-per-seed.csv` and
+/// `fig-seeds-velocity.svg` into `out_dir` (each atomically), with the bundled normal ranges.
+pub fn write_aggregate(
+    seeds: &[SeedResult],
+    out_dir: &Path,
+    opts: &AggregateOptions,
+) -> Result<AggregateFiles> {
+    if seeds.is_empty() {
+        return Err(crate::ReportError::BadTrace {
+            label: out_dir.display().to_string(),
+            msg: "no seed results to aggregate".into(),
+        });
+    }
+    let norm = Normative::bundled()?;
+    let a = aggregate(seeds, &norm, opts);
+    std::fs::create_dir_all(out_dir).map_err(crate::error::io_err(out_dir))?;
+    let f = AggregateFiles {
+        table_md: out_dir.join("table3-seeds.md"),
+        table_csv: out_dir.join("table3-seeds.csv"),
+        per_seed_csv: out_dir.join("table3-seeds-per-seed.csv"),
+        figure: out_dir.join("fig-seeds-velocity.svg"),
+        aggregate: a,
+    };
+    crate::error::write_atomic(&f.table_md, markdown(&f.aggregate, seeds).as_bytes())?;
+    crate::error::write_atomic(&f.table_csv, csv(&f.aggregate).as_bytes())?;
+    crate::error::write_atomic(&f.per_seed_csv, per_seed_csv(seeds).as_bytes())?;
+    write_velocity_figure(&f.figure, &f.aggregate, seeds)?;
+    Ok(f)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use StudyStage::*;
+
+    fn st(v: f64, f: f64) -> SeedStage {
+        SeedStage {
+            velocity_mps: v,
+            step_frequency_hz: f,
+            step_length_m: v / f,
+            source: Source::Trace,
+            fell: false,
+            valid: Some(true),
+            nested_ok: None,
+            attempts: None,
+        }
+    }
+
+    fn ctrl(stages: &[(StudyStage, SeedStage)]) -> SeedController {
+        SeedController {
+            stages: stages.iter().cloned().collect(),
+            robustness: Some(SeedRobustness {
+                walking: Some(7),
+                of: 10,
+                robust: Some(true),
+                chosen_generation: Some(42),
+                reason: Some("best walking".into()),
+            }),
+        }
+    }
+
+    /// Seed 1: every claim holds. Seed 2: every claim fails, TLU two-step below the
+    /// frequency range and CPG-invalid, UBG step 3 a nested failure. Seed 3: TLU lacks
+    /// step 3. Seed 4: UBG only (no claim counts it).
+    fn fixture() -> Vec<SeedResult> {
+        let mut s = Vec::new();
+        let both = |seed, ubg: SeedController, tlu: SeedController| SeedResult {
+            seed,
+            controllers: [("UBG".to_string(), ubg), ("TLU".to_string(), tlu)]
+                .into_iter()
+                .collect(),
+        };
+        // Seed 1. UBG: 1.00 → 1.20 m/s at the same 1.60 Hz (length only); TLU 0.98 → 1.30
+        // (step 1), step 3 raises both f (1.70 → 1.90) and L.
+        s.push(both(
+            1,
+            ctrl(&[
+                (TwoStep, st(1.00, 1.60)),
+                (Step1, st(1.05, 1.60)),
+                (Step2, st(1.10, 1.60)),
+                (Step3, st(1.20, 1.60)),
+            ]),
+            ctrl(&[
+                (TwoStep, st(0.98, 1.70)),
+                (Step1, st(1.30, 1.80)),
+                (Step2, st(1.40, 1.85)),
+                (Step3, st(1.50, 1.90)),
+            ]),
+        ));
+        // Seed 2. UBG 1.10 → 1.40 (+0.30) with frequency rising more than length;
+        // TLU 1.00 → 1.05 (+0.05), step 3 at a lower frequency.
+        let mut u3 = st(1.40, 2.00);
+        u3.nested_ok = Some(false);
+        u3.attempts = Some(3);
+        let mut t0 = st(1.00, 1.30);
+        t0.valid = Some(false);
+        s.push(both(
+            2,
+            ctrl(&[
+                (TwoStep, st(1.10, 1.60)),
+                (Step1, st(1.20, 1.60)),
+                (Step2, st(1.45, 1.70)),
+                (Step3, u3),
+            ]),
+            ctrl(&[
+                (TwoStep, t0),
+                (Step1, st(1.05, 1.40)),
+                (Step2, st(1.10, 1.40)),
+                (Step3, st(1.20, 1.25)),
+            ]),
+        ));
+        // Seed 3: TLU step 1 (1.25) > UBG step 3 (1.15); gains +0.45 vs +0.25; no TLU step 3.
+        let mut t1 = st(1.25, 1.75);
+        t1.source = Source::Replay;
+        s.push(both(
+            3,
+            ctrl(&[
+                (TwoStep, st(0.90, 1.60)),
+                (Step1, st(1.00, 1.60)),
+                (Step2, st(1.05, 1.60)),
+                (Step3, st(1.15, 1.60)),
+            ]),
+            ctrl(&[(TwoStep, st(0.80, 1.70)), (Step1, t1)]),
+        ));
+        let mut u_fell = st(1.25, 1.60);
+        u_fell.fell = true;
+        s.push(SeedResult {
+            seed: 4,
+            controllers: [(
+                "UBG".to_string(),
+                ctrl(&[(TwoStep, st(1.20, 1.60)), (Step1, u_fell)]),
+            )]
+            .into_iter()
+            .collect(),
+        });
+        s
+    }
+
+    fn agg() -> Aggregate {
+        aggregate(
+            &fixture(),
+            &Normative::bundled().unwrap(),
+            &AggregateOptions::default(),
+        )
+    }
+
+    fn cell<'a>(a: &'a Aggregate, c: &str, s: StudyStage) -> &'a CellRow {
+        a.cells
+            .iter()
+            .find(|r| r.controller == c && r.stage == s)
+            .unwrap()
+    }
+
+    #[test]
+    fn median_and_range() {
+        assert_eq!(median(&[3.0, 1.0, 2.0]), Some(2.0));
+        assert_eq!(median(&[4.0, 1.0, 3.0, 2.0]), Some(2.5));
+        assert_eq!(median(&[f64::NAN, 5.0]), Some(5.0));
+        assert_eq!(median(&[]), None);
+        let a = agg();
+        let u0 = cell(&a, "UBG", TwoStep);
+        // 1.00, 1.10, 0.90, 1.20.
+        assert_eq!(u0.seeds, [1, 2, 3, 4]);
+        let v = u0.velocity.unwrap();
+        assert!(
+            (v.median - 1.05).abs() < 1e-12 && v.min == 0.90 && v.max == 1.20,
+            "{v:?}"
+        );
+        assert_eq!(u0.step_frequency.unwrap().median, 1.60);
+        let wr = u0.walk_ratio.unwrap();
+        assert!((wr.max - 1.20 / 1.60 / 1.60).abs() < 1e-12);
+        // A missing stage: TLU step 3 has seeds 1, 2 only; UBG step 2 lacks seed 4.
+        assert_eq!(cell(&a, "TLU", Step3).seeds, [1, 2]);
+        assert_eq!(cell(&a, "UBG", Step2).seeds, [1, 2, 3]);
+        assert_eq!(a.seeds, [1, 2, 3, 4]);
+    }
+
+    #[test]
+    fn normal_ranges_failures_and_sources_are_counted() {
+        let a = agg();
+        // UBG two-step: 0.90–1.20 m/s at 1.60 Hz, L 0.56–0.75; 0.90 m/s is below 0.92.
+        let u0 = cell(&a, "UBG", TwoStep);
+        assert_eq!(
+            u0.in_normal_ranges, 3,
+            "seed 3 (0.90 m/s) is below the range"
+        );
+        // TLU two-step: seed 1 inside (0.98 m/s, 1.70 Hz, 0.576 m); seed 2 at 1.30 Hz below
+        // 1.50; seed 3 at 0.80 m/s below.
+        let t0 = cell(&a, "TLU", TwoStep);
+        assert_eq!(
+            (t0.in_normal_ranges, t0.cpg_invalid, t0.cpg_verdicts),
+            (1, 1, 3)
+        );
+        let u3 = cell(&a, "UBG", Step3);
+        assert_eq!(u3.nested_failures, 1);
+        assert_eq!(cell(&a, "UBG", Step1).fell, 1);
+        assert_eq!(
+            cell(&a, "TLU", Step1).from_trace,
+            2,
+            "seed 3's TLU step 1 is a replay"
+        );
+        let md = markdown(&a, &fixture());
+        assert!(md.contains("(NESTED FAIL, 3 attempts, valid)"), "{md}");
+        assert!(md.contains("CPG INVALID"), "{md}");
+        assert!(
+            md.contains("| 4 | UBG |") && md.contains("missing |"),
+            "{md}"
+        );
+        assert!(md.contains("7/10 | 42 | best walking |"), "{md}");
+    }
+
+    #[test]
+    fn claims_hold_fail_and_skip_missing_stages() {
+        let a = agg();
+        let c = &a.claims;
+        assert_eq!(c.len(), 5);
+        // TLU step-1 velocity > UBG step-3: seed 1 (1.30 > 1.20), seed 3 (1.25 > 1.15);
+        // seed 2 fails (1.05 < 1.40); seed 4 has no TLU: not counted.
+        assert_eq!(
+            (c[0].holds.clone(), c[0].fails.clone()),
+            (vec![1, 3], vec![2])
+        );
+        assert_eq!((c[0].k(), c[0].n()), (2, 3));
+        // Gains: seed 1 +0.32 > +0.20, seed 3 +0.45 > +0.25; seed 2 +0.05 < +0.30.
+        assert_eq!(
+            (c[1].holds.clone(), c[1].fails.clone()),
+            (vec![1, 3], vec![2])
+        );
+        // The frequency/length claim: seed 1 holds, seed 2 fails both halves, seed 3 misses
+        // TLU step 3.
+        assert_eq!(
+            (c[2].holds.clone(), c[2].fails.clone(), c[2].missing.clone()),
+            (vec![1], vec![2], vec![3])
+        );
+        // The halves need one controller's stages each: UBG's half counts seed 3 too.
+        assert_eq!((c[3].k(), c[3].n(), c[4].k(), c[4].n()), (1, 2, 2, 3));
+        let md = markdown(&a, &fixture());
+        assert!(
+            md.contains("TLU step-1 velocity > UBG step-3 velocity: **2 of 3**"),
+            "{md}"
+        );
+        assert!(md.contains("missing a stage: 3"), "{md}");
+    }
+
+    #[test]
+    fn claims_fail_where_one_half_fails() {
+        // TLU raises both, but UBG raises frequency more than length: the joint claim fails.
+        let mut s = fixture();
+        s.truncate(1);
+        let u = s[0].controllers.get_mut("UBG").unwrap();
+        u.stages.insert(Step3, st(1.30, 2.00));
+        let a = aggregate(&s, &Normative::bundled().unwrap(), &Default::default());
+        assert_eq!((a.claims[2].k(), a.claims[2].n()), (0, 1));
+        assert_eq!(a.claims[3].k(), 1);
+        assert_eq!(a.claims[4].k(), 0);
+    }
+
+    #[test]
+    fn gains_with_a_deterministic_bootstrap() {
+        let a = agg();
+        let g = a
+            .gains
+            .iter()
+            .find(|g| g.controller == "UBG" && g.stage == Step3)
+            .unwrap();
+        // Seeds 1, 2, 3: +0.20, +0.30, +0.25 → median +0.25.
+        assert_eq!(g.gains.len(), 3);
+        assert!((g.stats.unwrap().median - 0.25).abs() < 1e-12);
+        let (lo, hi) = g.ci95.unwrap();
+        assert!(lo <= 0.25 && 0.25 <= hi && lo >= 0.20 - 1e-12 && hi <= 0.30 + 1e-12);
+        assert!((g.study.unwrap() - 0.21).abs() < 1e-12, "1.25 − 1.04");
+        // UBG step 1 has seed 4 too, where the step fell: its gain still counts (+0.05).
+        let g1 = a
+            .gains
+            .iter()
+            .find(|g| g.controller == "UBG" && g.stage == Step1)
+            .unwrap();
+        assert_eq!(g1.gains.len(), 4);
+        // TLU step 3: 2 seeds.
+        let t3 = a
+            .gains
+            .iter()
+            .find(|g| g.controller == "TLU" && g.stage == Step3)
+            .unwrap();
+        assert_eq!(t3.gains.len(), 2);
+        // Same data and seed → the same interval, bit for bit; another seed → another one.
+        let x: Vec<f64> = (0..15).map(|i| ((i * 7919) % 23) as f64 * 0.01).collect();
+        let a1 = bootstrap_median_ci(&x, 10_000, 5, 0.95).unwrap();
+        let a2 = bootstrap_median_ci(&x, 10_000, 5, 0.95).unwrap();
+        assert_eq!(a1.0.to_bits(), a2.0.to_bits());
+        assert_eq!(a1.1.to_bits(), a2.1.to_bits());
+        let m = median(&x).unwrap();
+        assert!(a1.0 < m && m < a1.1, "{a1:?} around {m}");
+        let others: Vec<(f64, f64)> = (6..12)
+            .map(|s| bootstrap_median_ci(&x, 200, s, 0.95).unwrap())
+            .collect();
+        assert!(others.windows(2).any(|w| w[0] != w[1]), "the seed matters");
+        // Two values a < b: resample medians a, (a+b)/2, b with 1/4, 1/2, 1/4: the
+        // 2.5 % and 97.5 % quantiles are a and b.
+        assert_eq!(
+            bootstrap_median_ci(&[1.0, 2.0], 10_000, 1, 0.95),
+            Some((1.0, 2.0))
+        );
+        assert_eq!(
+            bootstrap_median_ci(&[3.0; 5], 100, 1, 0.95),
+            Some((3.0, 3.0))
+        );
+        assert_eq!(bootstrap_median_ci(&[1.0], 100, 1, 0.95), None);
+    }
+
+    #[test]
+    fn files_are_written_and_the_figure_has_one_dot_per_seed_stage() {
+        let d = tempfile::tempdir().unwrap();
+        let s = fixture();
+        let f = write_aggregate(&s, d.path(), &AggregateOptions::default()).unwrap();
+        for p in [&f.table_md, &f.table_csv, &f.per_seed_csv, &f.figure] {
+            assert!(p.is_file(), "{}", p.display());
+        }
+        let csv = std::fs::read_to_string(&f.table_csv).unwrap();
+        assert!(
+            csv.contains("UBG,two-step,walking_speed,m/s,4,1.0500,0.9000,1.2000,,,1.0400,"),
+            "{csv}"
+        );
+        assert!(
+            csv.contains("UBG,step3,velocity_gain,m/s,3,0.2500"),
+            "{csv}"
+        );
+        let svg = std::fs::read_to_string(&f.figure).unwrap();
+        let stages: usize = s
+            .iter()
+            .flat_map(|x| x.controllers.values())
+            .map(|c| c.stages.len())
+            .sum();
+        // + one legend dot per controller.
+        assert_eq!(svg.matches("<circle").count(), stages + 2, "{svg}");
+        assert!(svg.contains("normal range 0.92–1.82 m/s"));
+        assert!(write_aggregate(&[], d.path(), &AggregateOptions::default()).is_err());
+    }
+}
