@@ -570,3 +570,73 @@ fn study_seeds_match_each_seed_alone_bit_for_bit_with_restarts_and_resume() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert_eq!(fingerprint(&seed2), (pm, sm));
 }
+
+/// `study --quick --seeds 1..2` then `report DIR` on the multi-seed folder (issue 13): the
+/// aggregate over seeds in DIR, its cells the medians of the seeds' own values, written the
+/// same twice; a broken seed `study.json` is an input error.
+#[test]
+fn quick_multi_seed_study_reports_the_aggregate() {
+    let tmp = tempfile::tempdir().unwrap();
+    let out = tmp.path().join("seeds");
+    let o = bin()
+        .args(["study", "--quick", "--seeds", "1..2", "--threads", "2"])
+        .arg("--out")
+        .arg(&out)
+        .arg("--scenarios")
+        .arg(study_dir())
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let report = || bin().args(["report", "--json"]).arg(&out).output().unwrap();
+    let o = report();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: Value = serde_json::from_slice(&o.stdout).unwrap();
+    for f in [
+        "table3-seeds.md",
+        "table3-seeds.csv",
+        "table3-seeds-per-seed.csv",
+        "fig-seeds-velocity.svg",
+    ] {
+        assert!(out.join(f).is_file(), "{f} missing");
+    }
+    let a = &j["aggregate"];
+    assert_eq!(a["seeds"], serde_json::json!([1, 2]));
+    // Quick gaits are too short to analyse: every value is the seed's replay summary, and
+    // the UBG two-step cell is the median of the two seeds' robustness-stage replays.
+    let v: Vec<f64> = [1, 2]
+        .iter()
+        .map(|s| {
+            let st: Value = serde_json::from_slice(
+                &std::fs::read(out.join(format!("seed-{s}/study.json"))).unwrap(),
+            )
+            .unwrap();
+            st["controllers"]["ubg"]["robustness"]["replay"]["summary"]["velocity_mps"]
+                .as_f64()
+                .unwrap()
+        })
+        .collect();
+    let cell = a["cells"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["controller"] == "UBG" && c["stage"] == "TwoStep")
+        .unwrap();
+    let med = cell["velocity"]["median"].as_f64().unwrap();
+    assert!((med - 0.5 * (v[0] + v[1])).abs() < 1e-12, "{med} vs {v:?}");
+    assert_eq!(cell["seeds"], serde_json::json!([1, 2]));
+    for c in a["claims"].as_array().unwrap() {
+        let n = c["holds"].as_array().unwrap().len() + c["fails"].as_array().unwrap().len();
+        assert!(n <= 2, "{c}");
+    }
+    let md = std::fs::read(out.join("table3-seeds.md")).unwrap();
+    assert!(report().status.success());
+    assert_eq!(md, std::fs::read(out.join("table3-seeds.md")).unwrap());
+    std::fs::write(out.join("seed-2/study.json"), "{\"controllers\": [}").unwrap();
+    let o = report();
+    assert_eq!(o.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("seed-2") && err.contains("study.json"),
+        "{err}"
+    );
+}

@@ -458,6 +458,39 @@ pub fn report(a: ReportArgs) -> Result<()> {
     Ok(())
 }
 
+/// `cpg-walk report` of a multi-seed study folder (`study --seeds`): per-seed reports where
+/// missing, then the aggregate over seeds in DIR.
+pub fn report_seeds(a: ReportArgs) -> Result<()> {
+    let o = study::seeds::write_seeds_report(&a.dir, a.out.as_deref(), tracing)?;
+    for (_, r) in &o.per_seed {
+        print_report(r, false);
+    }
+    for n in &o.notes {
+        eprintln!("warning: {n}");
+    }
+    let f = &o.files;
+    if a.json {
+        let j = json!({
+            "seeds": o.seeds.iter().map(|(s, p)| json!({"seed": s, "folder": p.display().to_string()})).collect::<Vec<_>>(),
+            "table3_seeds_md": f.table_md.display().to_string(),
+            "table3_seeds_csv": f.table_csv.display().to_string(),
+            "per_seed_csv": f.per_seed_csv.display().to_string(),
+            "figure": f.figure.display().to_string(),
+            "aggregate": serde_json::to_value(&f.aggregate).unwrap_or(Value::Null),
+            "warnings": o.notes,
+        });
+        println!("{j}");
+        return Ok(());
+    }
+    for p in [&f.table_md, &f.table_csv, &f.per_seed_csv, &f.figure] {
+        println!("wrote   {}", p.display());
+    }
+    for c in &f.aggregate.claims {
+        println!("  {}: {} of {}", c.text.trim_start(), c.k(), c.n());
+    }
+    Ok(())
+}
+
 /// `cpg-walk study`.
 pub fn study(a: StudyArgs, cancel: &AtomicBool) -> Result<()> {
     let controllers = if a.controllers.is_empty() {

@@ -339,7 +339,7 @@ pub struct ReportArgs {
     /// Folder with `*.trace.json` files and/or `.par` files (each with `<stem>.scone` or
     /// `config.scone` beside it; of a results folder's `NNNN_<fitness>.par` only the best).
     pub dir: PathBuf,
-    /// Output folder (default: DIR/report).
+    /// Output folder (default: DIR/report; of a multi-seed study folder, DIR itself).
     #[arg(long, value_name = "DIR2")]
     pub out: Option<PathBuf>,
     /// Print the files written and Table III's rows as one JSON object.
@@ -380,6 +380,7 @@ fn run(cli: Cli) -> sim::Result<()> {
         Cmd::Bench(a) => commands::bench(a),
         Cmd::Trace(a) => commands::trace(a),
         Cmd::Report(a) if study::executor::is_sweep(&a.dir) => cluster::sweep_report(a),
+        Cmd::Report(a) if study::seeds::is_multi_seed(&a.dir) => commands::report_seeds(a),
         Cmd::Report(a) => commands::report(a),
         Cmd::Study(a)
             if a.exec.executor == ExecutorArg::Local && !a.exec.dry_run && a.seeds.is_none() =>

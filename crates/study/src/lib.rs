@@ -9,6 +9,7 @@
 //! | [`robustness`] | switch times as overrides, the robustness check, the newest walking best |
 //! | [`trace`] | gait traces of results ([`report::GaitTrace`]) |
 //! | [`report`](mod@report) | [`write_report`]: trace what has no trace, then Table III, Figs. 4–5 and `report.html` |
+//! | [`seeds`] | `cpg-walk report` of a multi-seed study folder: per-seed values from traces or `study.json`, the aggregate |
 //! | [`html`] | `report.html`: the report crate's page with animations and provenance |
 //! | [`animation`] | re-simulate and record results, draw them ([`render`] crate): `cpg-walk render` |
 //! | [`reference`] | the reference-gait rule: the sweep task nearest the study's Geyer–Herr gait among those that walk |
@@ -27,6 +28,7 @@ pub mod reference;
 pub mod report;
 pub mod restarts;
 pub mod robustness;
+pub mod seeds;
 pub mod spec;
 pub mod state;
 pub mod sweep;

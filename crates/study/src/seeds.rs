@@ -1,0 +1,365 @@
+//! `cpg-walk report DIR` of a multi-seed study folder (`cpg-walk study --seeds A..B --out
+//! DIR`: one study folder `DIR/seed-S/` per seed): each seed's own report where it has none
+//! yet, then the aggregate over seeds ([`report::aggregate`]) in DIR.
+//!
+//! Per-seed values: from the seed's gait traces (`<ctrl>-<stage>.trace.json`, the stride
+//! analysis of its own Table III, so the numbers match), else from `study.json`'s replay
+//! summary of the stage (the two-step solution: the robustness stage's choice). Each cell
+//! says which. `study.json` is read leniently (unknown fields ignored, new ones defaulted),
+//! so files with or without the velocity-step restarts' `attempts` / `nested_ok` parse.
+
+use crate::pipeline::STUDY_JSON;
+use crate::report::{write_report, ReportOutcome};
+use crate::state::Replayed;
+use crate::trace::{report_err, TRACE_EXT};
+use report::aggregate::{
+    write_aggregate, AggregateFiles, AggregateOptions, SeedController, SeedResult, SeedRobustness,
+    SeedStage, Source,
+};
+use report::{GaitTrace, StrideOptions, StudyStage};
+use serde::Deserialize;
+use sim::{Error, Result};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// The prefix of a seed's study folder.
+pub const SEED_PREFIX: &str = "seed-";
+
+/// The per-seed study folders of `dir` (`seed-S/` holding a `study.json`), by seed.
+pub fn seed_folders(dir: &Path) -> Vec<(u64, PathBuf)> {
+    let Ok(rd) = std::fs::read_dir(dir) else {
+        return Vec::new();
+    };
+    let mut v: Vec<(u64, PathBuf)> = rd
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.join(STUDY_JSON).is_file())
+        .filter_map(|p| {
+            let n = p
+                .file_name()?
+                .to_str()?
+                .strip_prefix(SEED_PREFIX)?
+                .parse()
+                .ok()?;
+            Some((n, p))
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+/// Whether `dir` is a multi-seed study folder: no `study.json` of its own, and at least one
+/// `seed-S/` study folder.
+pub fn is_multi_seed(dir: &Path) -> bool {
+    !dir.join(STUDY_JSON).is_file() && !seed_folders(dir).is_empty()
+}
+
+/// What `study.json` holds that the aggregate reads (lenient: see the module docs).
+#[derive(Debug, Default, Deserialize)]
+struct SeedState {
+    #[serde(default)]
+    controllers: BTreeMap<String, BTreeMap<String, StageView>>,
+}
+
+#[derive(Debug, Default, Deserialize)]
+struct StageView {
+    #[serde(default)]
+    done: bool,
+    #[serde(default)]
+    replay: Option<Replayed>,
+    #[serde(default)]
+    walking: Option<usize>,
+    #[serde(default)]
+    switch_times_s: Option<Vec<f64>>,
+    #[serde(default)]
+    robust: Option<bool>,
+    #[serde(default)]
+    selected: Option<String>,
+    #[serde(default)]
+    best_generation: Option<u64>,
+    #[serde(default)]
+    selected_is_best: Option<bool>,
+    /// Velocity-step restarts: a count or a list of attempts.
+    #[serde(default)]
+    attempts: Option<serde_json::Value>,
+    #[serde(default)]
+    nested_ok: Option<bool>,
+    /// Why the chosen generation was chosen (the pipeline's field; its spellings).
+    #[serde(
+        default,
+        alias = "reason",
+        alias = "chosen_reason",
+        alias = "selection_reason"
+    )]
+    selected_reason: Option<serde_json::Value>,
+}
+
+impl StageView {
+    fn attempts(&self) -> Option<u32> {
+        match self.attempts.as_ref()? {
+            serde_json::Value::Number(n) => n.as_u64().map(|n| n.min(u32::MAX as u64) as u32),
+            serde_json::Value::Array(a) => Some(a.len() as u32),
+            _ => None,
+        }
+    }
+
+    fn chosen_generation(&self) -> Option<u64> {
+        self.selected
+            .as_deref()
+            .and_then(|p| Path::new(p).file_stem()?.to_str().map(str::to_string))
+            .and_then(|s| sim::results::parse_generation_stem(&s).map(|(g, _)| g))
+            .or(if self.selected_is_best == Some(true) {
+                self.best_generation
+            } else {
+                None
+            })
+    }
+
+    fn reason(&self) -> Option<String> {
+        match self.selected_reason.as_ref()? {
+            serde_json::Value::String(s) => Some(s.clone()),
+            serde_json::Value::Null => None,
+            v => Some(v.to_string()),
+        }
+    }
+}
+
+/// The `study.json` stage that holds a Table III stage's result.
+fn record_of(st: StudyStage) -> Option<&'static str> {
+    match st {
+        StudyStage::TwoStep => Some("robustness"),
+        StudyStage::Step1 => Some("step1"),
+        StudyStage::Step2 => Some("step2"),
+        StudyStage::Step3 => Some("step3"),
+        StudyStage::Reflex => None,
+    }
+}
+
+/// One seed's [`SeedResult`] from its folder: trace rows where they exist, else replays.
+/// Lines of what was left out go to `notes`.
+pub fn seed_result(seed: u64, folder: &Path, notes: &mut Vec<String>) -> Result<SeedResult> {
+    let path = folder.join(STUDY_JSON);
+    let bytes = std::fs::read(&path).map_err(Error::io(&path))?;
+    let state: SeedState = serde_json::from_slice(&bytes)
+        .map_err(|e| Error::input_in(&path, format!("not a study state ({e})")))?;
+    // Trace rows, keyed by (controller, stage).
+    let mut traces = Vec::new();
+    let mut names: Vec<PathBuf> = std::fs::read_dir(folder)
+        .map_err(Error::io(folder))?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .filter(|p| p.is_file() && p.to_string_lossy().ends_with(TRACE_EXT))
+        .collect();
+    names.sort();
+    for p in &names {
+        traces.push(GaitTrace::load_json(p).map_err(report_err)?);
+    }
+    let (rows, left_out) = report::table3_rows(&traces, &StrideOptions::default());
+    for l in left_out {
+        notes.push(format!("seed {seed}: {l}; its replay summary is used"));
+    }
+    let mut out = SeedResult {
+        seed,
+        controllers: BTreeMap::new(),
+    };
+    for (ctrl, stages) in &state.controllers {
+        let key = ctrl.to_ascii_uppercase();
+        let mut sc = SeedController::default();
+        for st in StudyStage::ALL {
+            let Some(rec) = record_of(st).and_then(|r| stages.get(r)) else {
+                continue;
+            };
+            let trace = rows.iter().find(|r| {
+                r.controller.eq_ignore_ascii_case(ctrl) && StudyStage::parse(&r.stage) == Some(st)
+            });
+            let replay = rec.replay.as_ref().filter(|_| rec.done);
+            let (v, f, l, fell, source) = match (trace, replay) {
+                (Some(t), _) if rec.done => (
+                    t.ours.velocity_mps,
+                    t.ours.step_frequency_hz,
+                    t.ours.step_length_m,
+                    t.fell,
+                    Source::Trace,
+                ),
+                (_, Some(r)) => (
+                    r.summary.velocity_mps,
+                    r.summary.step_frequency_hz,
+                    r.summary.step_length_m,
+                    r.summary.fell,
+                    Source::Replay,
+                ),
+                _ => continue,
+            };
+            sc.stages.insert(
+                st,
+                SeedStage {
+                    velocity_mps: v,
+                    step_frequency_hz: f,
+                    step_length_m: l,
+                    source,
+                    fell,
+                    valid: rec.replay.as_ref().and_then(|r| r.valid),
+                    nested_ok: rec.nested_ok,
+                    attempts: rec.attempts(),
+                },
+            );
+        }
+        if let Some(r) = stages.get("robustness").filter(|r| r.done) {
+            sc.robustness = Some(SeedRobustness {
+                walking: r.walking,
+                of: r
+                    .switch_times_s
+                    .as_ref()
+                    .map_or(crate::robustness::N_SWITCH, Vec::len),
+                robust: r.robust,
+                chosen_generation: r.chosen_generation(),
+                reason: r.reason(),
+            });
+        }
+        if !sc.stages.is_empty() || sc.robustness.is_some() {
+            out.controllers.insert(key, sc);
+        }
+    }
+    Ok(out)
+}
+
+/// What the multi-seed report wrote.
+#[derive(Debug)]
+pub struct SeedsOutcome {
+    /// Seeds and their folders.
+    pub seeds: Vec<(u64, PathBuf)>,
+    /// Per-seed reports written now (seeds that had none).
+    pub per_seed: Vec<(u64, ReportOutcome)>,
+    /// The aggregate's files.
+    pub files: AggregateFiles,
+    /// Seeds whose own report failed, traces left out: one line each.
+    pub notes: Vec<String>,
+}
+
+/// The multi-seed report of `dir` into `out` (default `dir`): each seed's report where its
+/// `report/table3.md` is missing (`on_trace` as for [`write_report`]), then the aggregate.
+pub fn write_seeds_report(
+    dir: &Path,
+    out: Option<&Path>,
+    mut on_trace: impl FnMut(&Path, &Path),
+) -> Result<SeedsOutcome> {
+    let seeds = seed_folders(dir);
+    if seeds.is_empty() {
+        return Err(Error::input_in(
+            dir,
+            format!("no {SEED_PREFIX}S/{STUDY_JSON} study folders"),
+        ));
+    }
+    let mut per_seed = Vec::new();
+    let mut notes = Vec::new();
+    let mut results = Vec::new();
+    for (seed, folder) in &seeds {
+        if !folder.join("report").join("table3.md").is_file() {
+            // A seed without an analysable trace still has its replays: a note, not a stop.
+            match write_report(folder, None, &mut on_trace) {
+                Ok(r) => per_seed.push((*seed, r)),
+                Err(e) => notes.push(format!("seed {seed}: its own report: {e}")),
+            }
+        }
+        results.push(seed_result(*seed, folder, &mut notes)?);
+    }
+    let out = out.unwrap_or(dir);
+    let files = write_aggregate(&results, out, &AggregateOptions::default()).map_err(report_err)?;
+    Ok(SeedsOutcome {
+        seeds,
+        per_seed,
+        files,
+        notes,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn summary(v: f64, fell: bool) -> sim::Summary {
+        sim::Summary {
+            duration_s: 20.0,
+            fell,
+            velocity_mps: v,
+            step_frequency_hz: 1.6,
+            step_length_m: v / 1.6,
+            cost_of_transport: 3.0,
+        }
+    }
+
+    #[test]
+    fn study_json_old_and_new_fields_parse_and_replays_fill_in() {
+        let d = tempfile::tempdir().unwrap();
+        let s1 = d.path().join("seed-1");
+        std::fs::create_dir_all(&s1).unwrap();
+        let replay = |v: f64, valid: Option<bool>| {
+            serde_json::to_value(Replayed {
+                fitness: 1.0,
+                summary: summary(v, false),
+                valid,
+                failed_checks: vec![],
+            })
+            .unwrap()
+        };
+        // Old fields only for UBG; the new ones (attempts as a list, nested_ok, a reason)
+        // and an unknown field for TLU; TLU step 2 not done (missing).
+        let j = serde_json::json!({
+            "quick": true,
+            "controllers": {
+                "ubg": {
+                    "robustness": {"done": true, "replay": replay(1.0, None), "walking": 8,
+                        "switch_times_s": [0.5,1.0,1.5,2.0,2.5,3.0,3.5,4.0,4.5,5.0],
+                        "robust": true, "selected": "/x/runs/ubg-full/0136_12.345.par"},
+                    "step3": {"done": true, "replay": replay(1.2, Some(true))}
+                },
+                "tlu": {
+                    "robustness": {"done": true, "replay": replay(0.9, Some(false)), "walking": 3,
+                        "robust": false, "selected": "/x/runs/tlu-full/best.par",
+                        "selected_is_best": true, "best_generation": 19,
+                        "reason": "newest valid walking"},
+                    "step1": {"done": true, "replay": replay(1.3, Some(true)), "attempts": [{}, {}],
+                        "nested_ok": true, "future_field": 1},
+                    "step2": {"done": false, "replay": replay(1.4, None)},
+                    "step3": {"done": true, "replay": replay(1.1, Some(true)), "attempts": 3,
+                        "nested_ok": false}
+                }
+            }
+        });
+        std::fs::write(s1.join(STUDY_JSON), j.to_string()).unwrap();
+        assert!(is_multi_seed(d.path()));
+        assert!(!is_multi_seed(&s1), "a seed folder is a study folder");
+        let mut notes = vec![];
+        let r = seed_result(1, &s1, &mut notes).unwrap();
+        let u = &r.controllers["UBG"];
+        assert_eq!(u.stages.len(), 2);
+        assert_eq!(u.stages[&StudyStage::TwoStep].source, Source::Replay);
+        let ur = u.robustness.as_ref().unwrap();
+        assert_eq!(
+            (ur.walking, ur.of, ur.chosen_generation),
+            (Some(8), 10, Some(136))
+        );
+        let t = &r.controllers["TLU"];
+        assert!(
+            !t.stages.contains_key(&StudyStage::Step2),
+            "not done: missing"
+        );
+        assert_eq!(t.stages[&StudyStage::Step1].attempts, Some(2));
+        assert_eq!(t.stages[&StudyStage::Step3].attempts, Some(3));
+        assert_eq!(t.stages[&StudyStage::Step3].nested_ok, Some(false));
+        assert_eq!(t.stages[&StudyStage::TwoStep].valid, Some(false));
+        let tr = t.robustness.as_ref().unwrap();
+        assert_eq!(tr.chosen_generation, Some(19));
+        assert_eq!(tr.reason.as_deref(), Some("newest valid walking"));
+        // The aggregate over it: written in DIR.
+        std::fs::create_dir_all(s1.join("report")).unwrap();
+        std::fs::write(s1.join("report").join("table3.md"), "").unwrap();
+        let o = write_seeds_report(d.path(), None, |_, _| {}).unwrap();
+        assert!(d.path().join("table3-seeds.md").is_file());
+        assert!(o.files.figure.is_file());
+        let md = std::fs::read_to_string(&o.files.table_md).unwrap();
+        assert!(md.contains("NESTED FAIL, 3 attempts"), "{md}");
+        // A broken study.json is an input error naming the file.
+        std::fs::write(s1.join(STUDY_JSON), "{\"controllers\": 3}").unwrap();
+        let e = write_seeds_report(d.path(), None, |_, _| {}).unwrap_err();
+        assert!(e.is_input() && e.to_string().contains("study.json"), "{e}");
+    }
+}
