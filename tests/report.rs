@@ -378,6 +378,8 @@ fn committed_gh2010_gait_has_human_ankle_moment_and_grf() {
     let rows = j["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 1);
     assert_eq!(rows[0]["stage"], "reflex");
+    // A reflex controller has no CPG: no CPG figure (issue 18).
+    assert_eq!(j["cpg_figures"], serde_json::json!([]));
     assert_eq!(rows[0]["fell"], false);
     assert!(rows[0]["strides"].as_u64().unwrap() >= 5);
 }

@@ -67,6 +67,12 @@ fn report_html_of_the_study_opens_in_headless_chromium() {
     let text = std::fs::read_to_string(&html).unwrap();
     let n_anim = text.matches("<figure class=\"anim\">").count();
     assert_eq!(n_anim, 8, "one animation per final solution");
+    // Issue 18: one CPG figure per CPG solution, in its own section.
+    let cpg = j["cpg_figures"].as_array().unwrap();
+    assert_eq!(cpg.len(), 8, "{cpg:?}");
+    assert!(out_dir.join("cpg_tlu-two-step.svg").is_file());
+    assert!(text.contains("<section id=\"cpg\">"));
+    assert_eq!(text.matches("alt=\"CPG: ").count(), 8);
     assert!(text.contains("cpg-walk study --out results/study --threads 2"));
     assert!(!text.contains("<script") && !text.contains("src=\"http"));
     let chrome = match chromium::ensure() {

@@ -628,6 +628,24 @@ fn quick_multi_seed_study_reports_the_aggregate() {
         let n = c["holds"].as_array().unwrap().len() + c["fails"].as_array().unwrap().len();
         assert!(n <= 2, "{c}");
     }
+    // The CPG figure of every CPG result (issue 18), even where the quick gait is too
+    // short for Table III; the mimic result has no scenario beside it, so no figure.
+    for s in [1, 2] {
+        let rep = out.join(format!("seed-{s}/report"));
+        for (c, first) in [("ubg", "HF: gait"), ("tlu", "RGF: gait")] {
+            for st in ["two-step", "step1", "step2", "step3"] {
+                let f = rep.join(format!("cpg_{c}-{st}.svg"));
+                let svg =
+                    std::fs::read_to_string(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+                assert!(
+                    svg.contains(first) && svg.contains("free run"),
+                    "{}",
+                    f.display()
+                );
+            }
+        }
+        assert!(!rep.join("cpg_ubg-mimic.svg").exists());
+    }
     let md = std::fs::read(out.join("table3-seeds.md")).unwrap();
     assert!(report().status.success());
     assert_eq!(md, std::fs::read(out.join("table3-seeds.md")).unwrap());

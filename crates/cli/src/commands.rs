@@ -415,6 +415,7 @@ pub fn print_report(r: &study::ReportOutcome, as_json: bool) {
             "fig5": s(&f.fig5),
             "curves": s(&f.curves),
             "readme": f.readme.display().to_string(),
+            "cpg_figures": s(&r.cpg_figures),
             "html": r.html.display().to_string(),
             "rows": serde_json::to_value(&f.rows).unwrap_or(Value::Null),
             "warnings": warnings,
@@ -433,6 +434,7 @@ pub fn print_report(r: &study::ReportOutcome, as_json: bool) {
         .chain(&f.fig4)
         .chain(&f.fig5)
         .chain(&f.curves)
+        .chain(&r.cpg_figures)
         .chain([&f.readme, &r.html]);
     for p in written {
         println!("wrote   {}", p.display());

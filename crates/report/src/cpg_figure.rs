@@ -68,16 +68,30 @@ pub fn write_cpg_figure(path: &Path, title: &str, f: &CpgFigure) -> Result<()> {
     let free_len = f.free[0][0].len();
     let k_span = ((span / f.free_dt).round() as usize).clamp(1, free_len.max(1));
     let j0 = free_len.saturating_sub(k_span);
-    let root = SVGBackend::new(path, (1400, 120 + 170 * m as u32)).into_drawing_area();
-    root.fill(&WHITE).map_err(e).map_err(&err)?;
+    // Drawn into memory, then written atomically.
+    let mut svg = String::new();
+    draw(&mut svg, title, f, (i0, i1), span, j0, m).map_err(&err)?;
+    crate::error::write_atomic(path, svg.as_bytes())
+}
+
+fn draw(
+    svg: &mut String,
+    title: &str,
+    f: &CpgFigure,
+    (i0, i1): (usize, usize),
+    span: f64,
+    j0: usize,
+    m: usize,
+) -> std::result::Result<(), String> {
+    let root = SVGBackend::with_string(svg, (1400, 120 + 170 * m as u32)).into_drawing_area();
+    root.fill(&WHITE).map_err(e)?;
     let (top, body) = root.split_vertically(70);
     top.draw(&Text::new(
         title.to_string(),
         (20, 12),
         ("sans-serif", 20).into_font(),
     ))
-    .map_err(e)
-    .map_err(&err)?;
+    .map_err(e)?;
     top.draw(&Text::new(
         format!(
             "u per neuron: right leg solid red, left leg dashed blue; dotted: u = 0 (output threshold). \
@@ -87,8 +101,7 @@ pub fn write_cpg_figure(path: &Path, title: &str, f: &CpgFigure) -> Result<()> {
         (20, 42),
         ("sans-serif", 13).into_font(),
     ))
-    .map_err(e)
-    .map_err(&err)?;
+    .map_err(e)?;
     let cells = body.split_evenly((m, 2));
     for (r, name) in f.neurons.iter().enumerate() {
         let gait: [&[f64]; 2] = [&f.gait[0][r][i0..i1], &f.gait[1][r][i0..i1]];
@@ -112,8 +125,7 @@ pub fn write_cpg_figure(path: &Path, title: &str, f: &CpgFigure) -> Result<()> {
             gait,
             Some(stance),
             (lo, hi),
-        )
-        .map_err(&err)?;
+        )?;
         let tf: Vec<f64> = (0..free[0].len()).map(|k| k as f64 * f.free_dt).collect();
         panel(
             &cells[2 * r + 1],
@@ -122,10 +134,9 @@ pub fn write_cpg_figure(path: &Path, title: &str, f: &CpgFigure) -> Result<()> {
             free,
             None,
             (lo, hi),
-        )
-        .map_err(&err)?;
+        )?;
     }
-    root.present().map_err(e).map_err(&err)?;
+    root.present().map_err(e)?;
     Ok(())
 }
 

@@ -90,6 +90,8 @@ pub struct HtmlReport {
     pub fig4: Vec<Media>,
     /// Fig. 5-style figures.
     pub fig5: Vec<Media>,
+    /// CPG figures: every neuron in the gait beside a free run (issue 18).
+    pub cpg: Vec<Media>,
     /// Provenance rows.
     pub provenance: Vec<ProvenanceRow>,
     /// Free-text lines shown under the provenance (warnings, what was left out).
@@ -147,7 +149,11 @@ impl HtmlReport {
              <meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n\
              <title>{title}</title>\n<style>{CSS}</style>\n</head>\n<body>\n<h1>{title}</h1>\n"
         );
-        h.push_str("<nav><a href=\"#table\">Table III</a> · <a href=\"#animations\">Animations</a> · <a href=\"#fig4\">Fig. 4</a> · <a href=\"#fig5\">Fig. 5</a> · <a href=\"#provenance\">Provenance</a></nav>\n");
+        h.push_str("<nav><a href=\"#table\">Table III</a> · <a href=\"#animations\">Animations</a> · <a href=\"#fig4\">Fig. 4</a> · <a href=\"#fig5\">Fig. 5</a> · ");
+        if !self.cpg.is_empty() {
+            h.push_str("<a href=\"#cpg\">CPG</a> · ");
+        }
+        h.push_str("<a href=\"#provenance\">Provenance</a></nav>\n");
         h.push_str("<section id=\"table\"><h2>Table III: spatiotemporal gait parameters</h2>\n");
         h.push_str(
             "<p><em>ours</em>: this run, over the analysed strides (heel strike to heel strike \
@@ -186,6 +192,20 @@ impl HtmlReport {
             &self.fig5,
             "fig",
         );
+        // Only a report with a CPG result has the section (a reflex gait has no network).
+        if !self.cpg.is_empty() {
+            gallery(
+                &mut h,
+                "cpg",
+                "CPG: every neuron in the gait and free-running",
+                "Membrane state u of every neuron over the last two right-leg strides (stance \
+             shaded), beside the same length of a feedback-free run from the network's initial \
+             state: a neuron flat in the gait, or a network that comes to rest without feedback, \
+             is not generating the rhythm.",
+                &self.cpg,
+                "fig",
+            );
+        }
         h.push_str("<section id=\"provenance\"><h2>Provenance</h2>\n");
         if self.provenance.is_empty() {
             h.push_str("<p>No provenance recorded with these results.</p>\n");
@@ -278,3 +298,27 @@ td.study{color:#666}td.out{background:#fff1e6}tr.norm td{background:#f7f7f7;font
 .gallery{display:flex;flex-wrap:wrap;gap:12px}figure{margin:0;border:1px solid #e2e2e2;padding:6px;background:#fff}\
 figure.fig{flex:1 1 100%}figure.fig img{width:100%;height:auto}figure.anim img{display:block;max-width:100%;height:auto}\
 figcaption{font-size:.85em;color:#444;margin-top:4px}footer{margin-top:32px;color:#888;font-size:.8em}";
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_cpg_section_lists_the_cpg_figures_and_only_when_there_are_some() {
+        let norm = Normative::bundled().unwrap();
+        let mut page = HtmlReport {
+            title: "t".into(),
+            ..Default::default()
+        };
+        let without = page.to_html(&norm);
+        assert!(!without.contains("id=\"cpg\"") && !without.contains("#cpg"));
+        page.cpg.push(Media {
+            caption: "CPG: tlu-two-step".into(),
+            mime: "image/svg+xml".into(),
+            bytes: b"<svg xmlns=\"http://www.w3.org/2000/svg\"/>".to_vec(),
+        });
+        let with = page.to_html(&norm);
+        assert!(with.contains("<section id=\"cpg\">") && with.contains("href=\"#cpg\""));
+        assert!(with.contains("alt=\"CPG: tlu-two-step\""));
+    }
+}

@@ -192,7 +192,13 @@ pub struct PageNotes {
 }
 
 /// Writes the page of the report in `files` (traces `traces` of folder `dir`) to `out`.
-pub fn write(dir: &Path, traces: &[PathBuf], files: &ReportFiles, out: &Path) -> Result<PageNotes> {
+pub fn write(
+    dir: &Path,
+    traces: &[PathBuf],
+    files: &ReportFiles,
+    cpg_figures: &[PathBuf],
+    out: &Path,
+) -> Result<PageNotes> {
     let title = format!(
         "cpg-walk report: {}",
         dir.canonicalize()
@@ -201,6 +207,15 @@ pub fn write(dir: &Path, traces: &[PathBuf], files: &ReportFiles, out: &Path) ->
             .map_or("results".into(), |n| n.to_string_lossy().to_string())
     );
     let mut page = HtmlReport::from_files(title, files).map_err(report_err)?;
+    for p in cpg_figures {
+        let cap = p
+            .file_stem()
+            .map_or(String::new(), |s| s.to_string_lossy().to_string());
+        page.cpg.push(
+            Media::from_file(p, format!("CPG: {}", cap.trim_start_matches("cpg_")))
+                .map_err(report_err)?,
+        );
+    }
     let mut warnings = Vec::new();
     let mut sim_warnings = Vec::new();
     page.provenance = study_rows(dir);

@@ -10,6 +10,7 @@
 //! | [`trace`] | gait traces of results ([`report::GaitTrace`]) |
 //! | [`report`](mod@report) | [`write_report`]: trace what has no trace, then Table III, Figs. 4–5 and `report.html` |
 //! | [`seeds`] | `cpg-walk report` of a multi-seed study folder: per-seed values from traces or `study.json`, the aggregate |
+//! | [`cpg_figure`] | the CPG figure of a result: neurons in the gait beside a free run (issue 18) |
 //! | [`html`] | `report.html`: the report crate's page with animations and provenance |
 //! | [`animation`] | re-simulate and record results, draw them ([`render`] crate): `cpg-walk render` |
 //! | [`reference`] | the reference-gait rule: the sweep task nearest the study's Geyer–Herr gait among those that walk |
@@ -21,6 +22,7 @@
 //! [`StudyEvent`]s, cancellation is a flag.
 
 pub mod animation;
+pub mod cpg_figure;
 pub mod executor;
 pub mod html;
 pub mod pipeline;

@@ -20,6 +20,8 @@ pub struct ReportOutcome {
     /// The report folder.
     pub out: PathBuf,
     pub files: ReportFiles,
+    /// CPG figures (`cpg_<ctrl>-<stage>.svg`), one per CPG result with a scenario beside it.
+    pub cpg_figures: Vec<PathBuf>,
     /// The page (`report.html`).
     pub html: PathBuf,
     /// Traces the page has no animation of (no `.par` or scenario beside them), one line each.
@@ -92,7 +94,29 @@ pub fn write_report(
         save(&t.trace, &tpath)?;
         traced.push(tpath);
     }
-    // 2. Load every trace and write the report.
+    let out = out.map_or_else(|| dir.join("report"), Path::to_path_buf);
+    // 2. The CPG figure of every CPG result (issue 18): neurons in the gait and free-running;
+    // before Table III, so that a CPG gait too short to analyse still shows its network.
+    let mut cpg_figures = Vec::new();
+    for par in report_pars(dir)? {
+        let Some(scn) = scenario_beside(&par) else {
+            continue;
+        };
+        let Some(fig) = crate::cpg_figure::cpg_figure_of(&par, &scn)? else {
+            continue;
+        };
+        let stem = par
+            .file_stem()
+            .map_or(String::new(), |s| s.to_string_lossy().to_string());
+        let labels = labels_for(&par, &LabelOverrides::default());
+        std::fs::create_dir_all(&out).map_err(Error::io(&out))?;
+        let path = out.join(format!("cpg_{}.svg", report::writer::slug(&stem)));
+        match report::write_cpg_figure(&path, &format!("CPG neurons: {}", labels.label), &fig) {
+            Ok(()) => cpg_figures.push(path),
+            Err(e) => trace_warnings.push(Warning::in_file(&par, format!("no CPG figure: {e}"))),
+        }
+    }
+    // 3. Load every trace and write the report.
     let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
         .map_err(|e| Error::input_in(dir, e.to_string()))?
         .filter_map(|e| e.ok().map(|e| e.path()))
@@ -109,7 +133,6 @@ pub fn write_report(
         .iter()
         .map(|p| GaitTrace::load_json(p).map_err(report_err))
         .collect::<Result<_>>()?;
-    let out = out.map_or_else(|| dir.join("report"), Path::to_path_buf);
     let opts = report::ReportOptions {
         skip_unanalysable: true,
         ..Default::default()
@@ -134,15 +157,16 @@ pub fn write_report(
         }
         r => r.map_err(report_err)?,
     };
-    // 3. report.html: the table, figures, an animation of each solution, provenance.
+    // 4. report.html: the table, figures, an animation of each solution, provenance.
     let html = out.join(crate::html::HTML);
-    let page = crate::html::write(dir, &paths, &files, &html)?;
+    let page = crate::html::write(dir, &paths, &files, &cpg_figures, &html)?;
     trace_warnings.extend(page.warnings);
     Ok(ReportOutcome {
         traced,
         traces: paths,
         out,
         files,
+        cpg_figures,
         html,
         page_notes: page.notes,
         trace_warnings,
