@@ -2,7 +2,7 @@
 //! gait chosen from a sweep over seeds by a written rule, never by hand.
 //!
 //! **Rule.** Among the sweep's finished tasks whose best `.par`, re-simulated, walks the
-//! whole duration (no fall), choose the one whose largest relative deviation from the
+//! whole duration (no fall, and it steps), choose the one whose largest relative deviation from the
 //! study's Geyer–Herr gait ([`report::STUDY_GH2010`]: 1.07 m/s, 1.79 Hz, 0.60 m; §5) is
 //! smallest, over the three quantities velocity, step frequency and step length:
 //! `max_q |ours_q − study_q| / study_q`. Ties go to the lower seed (then the lower task
@@ -58,11 +58,12 @@ pub fn choose_reference(rows: &[ReportRow], target: &StudyValues) -> Option<Refe
         .iter()
         .filter(|r| r.state == "done")
         .filter_map(|r| r.replay.as_ref().map(|s| (r, s)))
-        .filter(|(_, s)| !s.fell && s.duration_s > 0.0)
+        // Walking: no fall, and steps (a model that stands still for the whole run does not walk).
+        .filter(|(_, s)| !s.fell && s.duration_s > 0.0 && s.step_frequency_hz > 0.0)
         .filter_map(|(r, s)| {
             let d = deviations(s, target);
             let m = d.iter().map(|x| x.abs()).fold(0.0, f64::max);
-            // A NaN (no steps) is no candidate; a gait with no strikes has 0 Hz: far.
+            // A NaN is no candidate.
             (m.is_finite() && d.iter().all(|x| x.is_finite())).then_some((r, s, d, m))
         })
         .collect();
@@ -223,14 +224,22 @@ mod tests {
         ];
         assert_eq!(choose_reference(&rows, &STUDY_GH2010), None);
         assert!(markdown(&rows, &STUDY_GH2010).contains("No reference"));
-        // Stood still for the whole duration: 0 Hz, 0 m — a candidate, but 100 % off.
+        // Stood (or slid) for the whole duration without a step: not walking.
         let still = vec![row(
             "0000-s1",
             1,
             "done",
-            Some((20.0, false, 0.0, 0.0, 0.0)),
+            Some((20.0, false, 0.1, 0.0, 0.0)),
         )];
-        let c = choose_reference(&still, &STUDY_GH2010).unwrap();
-        assert!(!c.within_tolerance && (c.max_abs_deviation - 1.0).abs() < 1e-12);
+        assert_eq!(choose_reference(&still, &STUDY_GH2010), None);
+        // A walker 60 % too slow is still the choice when it is the only one, said to miss.
+        let slow = vec![row(
+            "0000-s1",
+            1,
+            "done",
+            Some((20.0, false, 0.428, 1.79, 0.60)),
+        )];
+        let c = choose_reference(&slow, &STUDY_GH2010).unwrap();
+        assert!(!c.within_tolerance && (c.max_abs_deviation - 0.6).abs() < 1e-12);
     }
 }
