@@ -36,10 +36,14 @@ impl Observer for FreeRun {
     }
 }
 
-/// The figure's data for `par` under `scenario`; None when the controller has no CPG or
-/// the CPG never drove (a fall before the switch).
-pub fn cpg_figure_of(par: &Path, scenario: &Path) -> Result<Option<CpgFigure>> {
-    let o = SimulationObjective::new(Scenario::load(scenario)?)?;
+/// The figure's data for `par` under `scenario` (with `overrides`); None when the
+/// controller has no CPG or the CPG never drove (a fall before the switch).
+pub fn cpg_figure_of(
+    par: &Path,
+    scenario: &Path,
+    overrides: &[sim::Override],
+) -> Result<Option<CpgFigure>> {
+    let o = SimulationObjective::new(Scenario::load_with(scenario, overrides)?)?;
     let v = read_par(par)?.values_for(&o.space);
     let mut rec = CpgObserver::new(&o.info);
     let mut free = FreeRun {
@@ -74,4 +78,42 @@ pub fn cpg_figure_of(par: &Path, scenario: &Path) -> Result<Option<CpgFigure>> {
         free_dt: dt,
         free: split(&free_u),
     }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::path::PathBuf;
+
+    fn models() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models")
+    }
+
+    #[test]
+    fn a_cpg_result_has_its_figure_and_a_reflex_gait_has_none() {
+        let m = models();
+        // Quick mode's switch at 0.5 s: the CPG drives even if the gait falls soon after.
+        let scn = m.join("study/ubg-full.scone");
+        let quick = crate::spec::quick_overrides(&zml::parse_file(&scn).unwrap());
+        let f = cpg_figure_of(&m.join("study/ubg-two-step.par"), &scn, &quick)
+            .unwrap()
+            .expect("the UBG drives from the switch on");
+        assert_eq!(f.neurons, ["HF", "HE", "KF", "KE", "AF", "AE"]);
+        let n = f.gait_t.len();
+        assert!(n >= 2 && f.gait[1][5].len() == n && f.stance[1].len() == n);
+        assert_eq!(
+            f.free[0][0].len(),
+            (free_run_duration() / f.free_dt).round() as usize
+        );
+        let d = tempfile::tempdir().unwrap();
+        report::write_cpg_figure(&d.path().join("c.svg"), "UBG two-step", &f).unwrap();
+        // The reflex controller has no CPG: no figure.
+        let r = cpg_figure_of(
+            &m.join("gh2010-h0918v3.par"),
+            &m.join("gh2010-h0918v3.scone"),
+            &[],
+        )
+        .unwrap();
+        assert!(r.is_none());
+    }
 }

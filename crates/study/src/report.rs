@@ -102,7 +102,7 @@ pub fn write_report(
         let Some(scn) = scenario_beside(&par) else {
             continue;
         };
-        let Some(fig) = crate::cpg_figure::cpg_figure_of(&par, &scn)? else {
+        let Some(fig) = crate::cpg_figure::cpg_figure_of(&par, &scn, &[])? else {
             continue;
         };
         let stem = par
