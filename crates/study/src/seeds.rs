@@ -6,7 +6,9 @@
 //! analysis of its own Table III, so the numbers match), else from `study.json`'s replay
 //! summary of the stage (the two-step solution: the robustness stage's choice). Each cell
 //! says which. `study.json` is read leniently (unknown fields ignored, new ones defaulted),
-//! so files with or without the velocity-step restarts' `attempts` / `nested_ok` parse.
+//! so files with or without the velocity-step restarts' `attempts` / `nested_ok` and the
+//! `chosen_generation` / `choice` of issue 18 parse (older files: the generation from the
+//! chosen file's name).
 
 use crate::pipeline::STUDY_JSON;
 use crate::report::{write_report, ReportOutcome};
@@ -83,14 +85,12 @@ struct StageView {
     attempts: Option<serde_json::Value>,
     #[serde(default)]
     nested_ok: Option<bool>,
-    /// Why the chosen generation was chosen (the pipeline's field; its spellings).
-    #[serde(
-        default,
-        alias = "reason",
-        alias = "chosen_reason",
-        alias = "selection_reason"
-    )]
-    selected_reason: Option<serde_json::Value>,
+    /// The generation of the chosen `.par`, where recorded (issue 18).
+    #[serde(default)]
+    chosen_generation: Option<u64>,
+    /// Why it was chosen (`choice`, e.g. `best: 9/10 switch times walk and valid`).
+    #[serde(default)]
+    choice: Option<serde_json::Value>,
 }
 
 impl StageView {
@@ -103,6 +103,10 @@ impl StageView {
     }
 
     fn chosen_generation(&self) -> Option<u64> {
+        if self.chosen_generation.is_some() {
+            return self.chosen_generation;
+        }
+        // Older files: from the chosen file's name.
         self.selected
             .as_deref()
             .and_then(|p| Path::new(p).file_stem()?.to_str().map(str::to_string))
@@ -115,7 +119,7 @@ impl StageView {
     }
 
     fn reason(&self) -> Option<String> {
-        match self.selected_reason.as_ref()? {
+        match self.choice.as_ref()? {
             serde_json::Value::String(s) => Some(s.clone()),
             serde_json::Value::Null => None,
             v => Some(v.to_string()),
@@ -314,8 +318,8 @@ mod tests {
                 "tlu": {
                     "robustness": {"done": true, "replay": replay(0.9, Some(false)), "walking": 3,
                         "robust": false, "selected": "/x/runs/tlu-full/best.par",
-                        "selected_is_best": true, "best_generation": 19,
-                        "reason": "newest valid walking"},
+                        "selected_is_best": true, "best_generation": 7,
+                        "chosen_generation": 19, "choice": "newest valid walking"},
                     "step1": {"done": true, "replay": replay(1.3, Some(true)), "attempts": [{}, {}],
                         "nested_ok": true, "future_field": 1},
                     "step2": {"done": false, "replay": replay(1.4, None)},
