@@ -184,7 +184,7 @@ fn study_scenarios_have_the_papers_free_parameter_counts() {
         // The reflex controller stays locked at the reference gait's values.
         let (scn, obj) = sim::load(&full, &[]).unwrap();
         let init = sim::objective::initial_space(&scn, obj.as_ref()).unwrap();
-        let gh = ParFile::read(root().join("models/gh2010-h0918v3.par")).unwrap();
+        let gh = ParFile::read(root().join("models/gh2010-cadence-h0918v3.par")).unwrap();
         for e in &gh.entries {
             let p = init.iter().find(|p| p.name == e.name).unwrap();
             assert_eq!((p.mean, p.std), (e.value, 0.0), "{}", e.name);

@@ -144,13 +144,15 @@ pub fn check_file(path: &Path, overrides: &[Override], model: &Path) -> Result<C
                 c.warnings = w.into_iter().map(Warning::new).collect();
                 return Ok(c);
             }
-            Err(Error::input_in(
-                path,
-                format!(
-                    "not a scenario, controller, network, measure or state file (top-level keys: {})",
-                    zml::clip(&keys.join(", "))
-                ),
-            ))
+            let msg = format!(
+                "not a scenario, controller, network, measure or state file (top-level keys: {})",
+                zml::clip(&keys.join(", "))
+            );
+            // Located at the first top-level key, where the file's kind is decided.
+            Err(match root.children.first() {
+                Some(first) => first.error(msg).into(),
+                None => Error::input_in(path, msg),
+            })
         }
         _ => Err(Error::input_in(
             path,
