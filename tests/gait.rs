@@ -148,36 +148,40 @@ fn committed_study_solutions_walk_as_recorded() {
 }
 
 /// Issue 18: the CPG validity rule (`models/study/cpg-validity.zml`, `replay --json`'s
-/// `cpg`) on every committed CPG solution. The TLU networks are damped foci (periodicity
-/// 20.83, RG-E flat in the gait): they fail. The UBG networks oscillate on their own and
-/// in the gait; UBG two-step and step 1 fail the 1 m/s Gait minimum only, step 3 also a
-/// neuron still converging at 5 s, step 2 is valid.
+/// `cpg`) on every committed CPG solution (seed 1 of the 5-seed study, issue 13). The TLU
+/// networks oscillate on their own (periodic, 0.91–1.05 Hz free) and in the gait: valid.
+/// Seed 1's UBG ankle half-centre (A-F, A-E) is silent in the free run and in the gait, so
+/// every UBG stage fails the periodicity and the rhythm check on those four neurons, and its
+/// two-step (0.96 m/s) also the 1 m/s Gait minimum: a degenerate network the rule must reject.
 #[test]
 fn committed_cpg_solutions_under_the_validity_rule() {
+    const UBG_ANKLE: [&str; 5] = [
+        "periodicity",
+        "rhythm:AF_r",
+        "rhythm:AE_r",
+        "rhythm:AF_l",
+        "rhythm:AE_l",
+    ];
     let cases: [(&str, &str, &[&str]); 8] = [
+        ("tlu-two-step", "tlu-full", &[]),
+        ("tlu-step1", "tlu-step1", &[]),
+        ("tlu-step2", "tlu-step2", &[]),
+        ("tlu-step3", "tlu-step3", &[]),
         (
-            "tlu-two-step",
-            "tlu-full",
-            &["periodicity", "rhythm:RGE_r", "rhythm:RGE_l"],
+            "ubg-two-step",
+            "ubg-full",
+            &[
+                "min_velocity",
+                "periodicity",
+                "rhythm:AF_r",
+                "rhythm:AE_r",
+                "rhythm:AF_l",
+                "rhythm:AE_l",
+            ],
         ),
-        (
-            "tlu-step1",
-            "tlu-step1",
-            &["periodicity", "rhythm:RGE_r", "rhythm:RGE_l"],
-        ),
-        (
-            "tlu-step2",
-            "tlu-step2",
-            &["periodicity", "rhythm:RGE_r", "rhythm:RGE_l"],
-        ),
-        // Re-optimized on the new plant (issue 15): its RG-E now swings in the gait (0.016,
-        // above the rule's fraction of a free run that still dies out), so only the
-        // feedback-free periodicity fails it.
-        ("tlu-step3", "tlu-step3", &["periodicity"]),
-        ("ubg-two-step", "ubg-full", &["min_velocity"]),
-        ("ubg-step1", "ubg-step1", &["min_velocity"]),
-        ("ubg-step2", "ubg-step2", &[]),
-        ("ubg-step3", "ubg-step3", &["min_velocity", "periodicity"]),
+        ("ubg-step1", "ubg-step1", &UBG_ANKLE),
+        ("ubg-step2", "ubg-step2", &UBG_ANKLE),
+        ("ubg-step3", "ubg-step3", &UBG_ANKLE),
     ];
     for (par, scn, fails) in cases {
         let s = replay(
@@ -202,11 +206,15 @@ fn committed_cpg_solutions_under_the_validity_rule() {
             (entrained - stride).abs() < 0.02,
             "{par}: {entrained} vs {stride} Hz"
         );
+        // A free rhythm near the stride in every network (above the periodicity's
+        // 0.83 Hz floor), periodic in all neurons for the TLU, all but the silent four for
+        // this UBG.
+        assert!(free > 0.83 && free < 1.2, "{par}: {free} Hz");
+        let penalty = num(&c["periodicity"], "penalty");
         if par.starts_with("tlu") {
-            assert_eq!(free, 0.0, "{par}");
-            assert_eq!(num(&c["periodicity"], "penalty"), 20.83, "{par}");
+            assert_eq!(penalty, 0.0, "{par}");
         } else {
-            assert!(free > 0.8, "{par}: {free} Hz");
+            assert_eq!(penalty, 2.0, "{par}: 2 of 12 neurons not periodic");
         }
     }
 }
