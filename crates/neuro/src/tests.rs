@@ -738,11 +738,20 @@ pub(crate) fn synthetic_gait(
     out
 }
 
-/// The CPG of a committed study solution: `network` built with the values of
-/// `models/study/<par>` (names the file does not list keep their mean).
+/// Where the issue-8 study's solutions are kept as fixtures (`tests/data/issue8-study/`:
+/// its TLU two-step and steps are damped foci, its mimic and UBG networks limit cycles).
+pub(crate) const FIXTURES: &str = "tests/data/issue8-study";
+
+/// The CPG of a study solution: `network` built with the values of `<par>` in [`FIXTURES`]
+/// (or a repository-relative path with a `/`; names the file does not list keep their mean).
 pub(crate) fn committed_cpg(network: &str, par: &str) -> CpgController {
     let (_, sp) = build_cpg(network, "");
-    let file = optim::ParFile::read(repo().join("models/study").join(par)).unwrap();
+    let path = if par.contains('/') {
+        repo().join(par)
+    } else {
+        repo().join(FIXTURES).join(par)
+    };
+    let file = optim::ParFile::read(path).unwrap();
     let values = file.values_for(&sp.infos);
     let mut point = optim::SearchPoint::with_values(sp.infos.clone(), values);
     let text = format!("CpgController {{ network = {network} }}");
@@ -776,6 +785,11 @@ fn committed_study_cpgs_under_the_periodicity_measure() {
         // K-F of the right leg still grows at 5 s (cycle amplitude 0.033 → 0.038; the
         // left leg's is 0.038 throughout).
         ("ubg", "ubg-step3.par", Some(1)),
+        // The 5-seed study's seed 1 (issue 13, models/study/): every TLU network is a limit
+        // cycle; the UBG's ankle half-centre is silent (A-F of both legs: 2 non-periodic).
+        ("tlu", "models/study/tlu-two-step.par", Some(0)),
+        ("tlu", "models/study/tlu-step3.par", Some(0)),
+        ("ubg", "models/study/ubg-two-step.par", Some(2)),
     ] {
         let c = committed_cpg(&format!("networks/{net}.zml"), par);
         let p = c.periodicity(20.0, &s);
