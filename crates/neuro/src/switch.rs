@@ -89,9 +89,30 @@ pub const DEFAULT_CONVERGENCE_TOLERANCE: f64 = 0.04;
 /// Floor of a neuron's per-stride range in the convergence test [-].
 const RANGE_FLOOR: f64 = 1e-3;
 
-/// The convergence test's state (preallocated; the update loop does not allocate).
+/// One stride's comparison on the Poincaré section ([`PoincareSection::last`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct StrideComparison {
+    /// Time of the stance onset that ended the stride [s].
+    pub t: f64,
+    /// Stride period [s].
+    pub period: f64,
+    /// Relative change of the period against the previous stride's [-] (None for the
+    /// first stride, which has no previous period).
+    pub period_change: Option<f64>,
+    /// The neuron whose state changed most, relative to its range over the stride (floored
+    /// at 1e-3), and that relative change [-].
+    pub worst_neuron: usize,
+    pub worst_deviation: f64,
+    /// Whether the stride converged (every neuron and the period within the tolerance).
+    pub converged: bool,
+}
+
+/// The convergence test of `switch = periodic` (module doc): the network state at
+/// successive right-leg stance onsets. Public so that a diagnostic can ask, of a fixed
+/// switch, whether the same criterion held at the switch time (issue 18). Preallocated;
+/// [`PoincareSection::observe`] does not allocate.
 #[derive(Clone, Debug)]
-struct Convergence {
+pub struct PoincareSection {
     /// u at the last right-leg stance onset, and its time [s].
     section: Vec<f64>,
     onset: Option<f64>,
@@ -102,12 +123,15 @@ struct Convergence {
     hi: Vec<f64>,
     was_stance: bool,
     converged: usize,
+    compared: usize,
+    last: Option<StrideComparison>,
     pending: bool,
 }
 
-impl Convergence {
-    fn new(n: usize) -> Self {
-        Convergence {
+impl PoincareSection {
+    /// A section for a network of `n` neurons.
+    pub fn new(n: usize) -> Self {
+        PoincareSection {
             section: vec![0.0; n],
             onset: None,
             period: None,
@@ -115,24 +139,41 @@ impl Convergence {
             hi: vec![f64::NEG_INFINITY; n],
             was_stance: false,
             converged: 0,
+            compared: 0,
+            last: None,
             pending: false,
         }
     }
 
-    fn reset(&mut self) {
+    /// Back to the state before the first onset.
+    pub fn reset(&mut self) {
         let n = self.section.len();
-        *self = Convergence::new(n);
+        *self = PoincareSection::new(n);
     }
 
-    /// After the CPG's update at `t`: true when the stride that ended now completes the
-    /// required run of converged strides.
-    fn observe(&mut self, t: f64, cpg: &CpgController, strides: usize, tol: f64) -> bool {
-        let u = &cpg.state.u;
+    /// Consecutive converged strides up to now.
+    pub fn converged(&self) -> usize {
+        self.converged
+    }
+
+    /// Strides compared so far (every stride after the first onset).
+    pub fn compared(&self) -> usize {
+        self.compared
+    }
+
+    /// The last stride's comparison (None before the second onset).
+    pub fn last(&self) -> Option<&StrideComparison> {
+        self.last.as_ref()
+    }
+
+    /// After the CPG's update at `t` with state `u` and right-leg stance `stance`: true
+    /// when the stride that ended now completes `strides` converged strides in a row
+    /// (tolerance `tol`, relative).
+    pub fn observe(&mut self, t: f64, u: &[f64], stance: bool, strides: usize, tol: f64) -> bool {
         for i in 0..u.len() {
             self.lo[i] = self.lo[i].min(u[i]);
             self.hi[i] = self.hi[i].max(u[i]);
         }
-        let stance = cpg.stance[0];
         let onset = stance && !self.was_stance;
         self.was_stance = stance;
         if !onset {
@@ -140,18 +181,30 @@ impl Convergence {
         }
         if let Some(t0) = self.onset {
             let period = t - t0;
-            let state_ok = (0..u.len()).all(|i| {
+            let mut state_ok = true;
+            let (mut worst_neuron, mut worst_deviation) = (0, f64::NEG_INFINITY);
+            for i in 0..u.len() {
                 let range = (self.hi[i] - self.lo[i]).max(RANGE_FLOOR);
-                (u[i] - self.section[i]).abs() < tol * range
-            });
+                let du = (u[i] - self.section[i]).abs();
+                state_ok &= du < tol * range;
+                if du / range > worst_deviation {
+                    (worst_neuron, worst_deviation) = (i, du / range);
+                }
+            }
             let period_ok = self
                 .period
                 .is_some_and(|p| (period - p).abs() < tol * p.max(period));
-            self.converged = if state_ok && period_ok {
-                self.converged + 1
-            } else {
-                0
-            };
+            let converged = state_ok && period_ok;
+            self.converged = if converged { self.converged + 1 } else { 0 };
+            self.compared += 1;
+            self.last = Some(StrideComparison {
+                t,
+                period,
+                period_change: self.period.map(|p| (period - p).abs() / p.max(period)),
+                worst_neuron,
+                worst_deviation,
+                converged,
+            });
             self.period = Some(period);
         }
         self.onset = Some(t);
@@ -169,7 +222,7 @@ pub struct SwitchController {
     /// Time from which the CPG drives the muscles [s] (`SwitchRule::Fixed`).
     switch_time: f64,
     rule: SwitchRule,
-    convergence: Convergence,
+    convergence: PoincareSection,
     switched_at: Option<f64>,
     /// Where the inactive child writes.
     scratch: Excitations,
@@ -313,7 +366,7 @@ impl SwitchController {
         };
         Ok(SwitchController {
             rule,
-            convergence: Convergence::new(cpg.network.len()),
+            convergence: PoincareSection::new(cpg.network.len()),
             switched_at: None,
             n_reflex_channels: reflex.channel_names().len(),
             n_cpg_channels: cpg.channel_names().len(),
@@ -428,7 +481,13 @@ impl Controller for SwitchController {
                 ..
             } = self.rule
             {
-                let done = self.convergence.observe(t, &self.cpg, strides, tolerance);
+                let done = self.convergence.observe(
+                    t,
+                    &self.cpg.state.u,
+                    self.cpg.stance[0],
+                    strides,
+                    tolerance,
+                );
                 self.convergence.pending = done && t >= min_time;
             }
         }
@@ -801,5 +860,66 @@ mod tests {
             .err()
             .unwrap();
         assert!(e.to_string().contains("fixed or periodic"), "{e}");
+    }
+
+    /// Feeds `strides` strides of period `period(k)` [s] at dt 5 ms: two neurons tracing
+    /// sin(2πφ) scaled by `amp(k)`, stance in the first 60 % of each stride.
+    fn feed(
+        sec: &mut PoincareSection,
+        n: usize,
+        period: impl Fn(usize) -> f64,
+        amp: impl Fn(usize) -> f64,
+    ) -> Vec<bool> {
+        let dt = 0.005;
+        let mut t = 0.0;
+        let mut done = Vec::new();
+        for k in 0..n {
+            let p = period(k);
+            let steps = (p / dt).round() as usize;
+            for j in 0..steps {
+                let phase = j as f64 / steps as f64;
+                let a = amp(k);
+                let u = [
+                    a * (std::f64::consts::TAU * phase).sin(),
+                    a * (std::f64::consts::TAU * phase).cos(),
+                ];
+                if sec.observe(t, &u, phase < 0.6, 3, DEFAULT_CONVERGENCE_TOLERANCE) {
+                    done.push(true);
+                }
+                t += dt;
+            }
+        }
+        done
+    }
+
+    #[test]
+    fn the_poincare_section_accepts_a_limit_cycle_and_rejects_a_decay_and_a_drifting_period() {
+        // A limit cycle: the first stride has no previous period, the second is the first
+        // converged one; three in a row at the fourth onset after the first.
+        let mut sec = PoincareSection::new(2);
+        let done = feed(&mut sec, 6, |_| 1.0, |_| 1.0);
+        assert!(!done.is_empty());
+        assert_eq!(sec.compared(), 5);
+        assert_eq!(sec.converged(), 4);
+        let last = sec.last().unwrap();
+        assert!(last.converged && last.worst_deviation < 1e-9, "{last:?}");
+        // A decay by 10 % per stride: the state at the onset moves by 10 % of the range.
+        let mut sec = PoincareSection::new(2);
+        assert!(feed(&mut sec, 8, |_| 1.0, |k| 0.9f64.powi(k as i32)).is_empty());
+        assert_eq!(sec.converged(), 0);
+        let last = sec.last().unwrap();
+        assert!(!last.converged && last.worst_deviation > 0.04, "{last:?}");
+        // A period that grows by 10 % per stride, with an identical shape.
+        let mut sec = PoincareSection::new(2);
+        assert!(feed(&mut sec, 8, |k| 1.1f64.powi(k as i32), |_| 1.0).is_empty());
+        let last = sec.last().unwrap();
+        assert!(
+            last.period_change.unwrap() > 0.04 && !last.converged,
+            "{last:?}"
+        );
+        // reset() forgets everything.
+        sec.reset();
+        assert_eq!((sec.compared(), sec.converged()), (0, 0));
+        assert!(sec.last().is_none());
     }
 }

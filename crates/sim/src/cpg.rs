@@ -10,12 +10,53 @@ use neuro::diagnostics::{amplitude_of, LagKind};
 use neuro::{CpgDiagnostics, CpgRecord, DiagnosticsSettings, GaitOutcome, Validity, ValidityRule};
 use serde_json::{json, Value};
 
+/// Was the entrained CPG periodic at the switch (§3.7.3, issue 18)? The criterion of
+/// `switch = periodic` (`neuro::PoincareSection`: the state at successive right-leg stance
+/// onsets within `tolerance` of each neuron's per-stride range, and the stride period within
+/// `tolerance`, for `strides` strides in a row), applied to the CPG entrained before a
+/// switch, whatever the switch rule. A diagnostic: the switch itself is unchanged.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SwitchCheck {
+    /// Time of the first control step the CPG drove [s].
+    pub time_s: f64,
+    /// Whether the last `strides` strides before the switch all converged.
+    pub periodic_at_switch: bool,
+    /// Consecutive converged strides required, and the relative tolerance [-]
+    /// (`switch = periodic`'s settings when the scenario uses it, else its defaults).
+    pub strides: usize,
+    pub tolerance: f64,
+    /// Strides compared before the switch (every stride after the first onset).
+    pub strides_checked: usize,
+    /// Converged strides in a row at the switch.
+    pub converged_in_a_row: usize,
+    /// Over the last `strides` strides compared before the switch: the neuron whose state
+    /// changed most relative to its per-stride range, and that change [-] (None when no
+    /// stride was compared).
+    pub worst_neuron: Option<String>,
+    pub worst_deviation: Option<f64>,
+    /// The largest relative change of the stride period over those strides [-].
+    pub worst_period_change: Option<f64>,
+}
+
+/// Feeds a SwitchController's entrained CPG to the Poincaré section until the switch.
+struct SwitchWatch {
+    section: neuro::PoincareSection,
+    strides: usize,
+    tolerance: f64,
+    /// Every stride compared so far.
+    compared: Vec<neuro::StrideComparison>,
+}
+
 /// Records the CPG of a simulation while it drives the muscles (from the switch on, for a
-/// `SwitchController`; throughout for a `CpgController` alone).
+/// `SwitchController`; throughout for a `CpgController` alone), and for a
+/// `SwitchController` whether the entrained CPG was periodic at the switch.
 pub struct CpgObserver {
     muscle_names: Vec<String>,
     /// The record (None until the CPG first drives).
     pub record: Option<CpgRecord>,
+    watch: Option<SwitchWatch>,
+    /// Set at the switch (None for a CPG alone, or before the switch).
+    pub switch: Option<SwitchCheck>,
 }
 
 impl CpgObserver {
@@ -23,7 +64,62 @@ impl CpgObserver {
         CpgObserver {
             muscle_names: info.muscle_names.clone(),
             record: None,
+            watch: None,
+            switch: None,
         }
+    }
+
+    fn watch_switch(&mut self, f: &Frame, sw: &neuro::SwitchController) {
+        if self.switch.is_some() {
+            return;
+        }
+        let cpg = sw.cpg();
+        let w = self.watch.get_or_insert_with(|| {
+            let (strides, tolerance) = match sw.rule() {
+                neuro::SwitchRule::Periodic {
+                    strides, tolerance, ..
+                } => (strides, tolerance),
+                neuro::SwitchRule::Fixed => (
+                    neuro::switch::DEFAULT_CONVERGED_STRIDES,
+                    neuro::switch::DEFAULT_CONVERGENCE_TOLERANCE,
+                ),
+            };
+            SwitchWatch {
+                section: neuro::PoincareSection::new(cpg.network.len()),
+                strides,
+                tolerance,
+                compared: Vec::new(),
+            }
+        });
+        if !sw.cpg_active() {
+            // The frame follows the controller's update: the section sees the same states
+            // as the switch's own test (`neuro::switch`), at times shifted by the step.
+            let before = w.section.compared();
+            w.section
+                .observe(f.t, &cpg.state.u, cpg.stance[0], w.strides, w.tolerance);
+            if w.section.compared() > before {
+                w.compared.extend(w.section.last().copied());
+            }
+            return;
+        }
+        let window = &w.compared[w.compared.len().saturating_sub(w.strides)..];
+        let worst = window
+            .iter()
+            .max_by(|a, b| a.worst_deviation.total_cmp(&b.worst_deviation));
+        self.switch = Some(SwitchCheck {
+            time_s: sw.switched_at().unwrap_or(f.t),
+            periodic_at_switch: w.section.converged() >= w.strides,
+            strides: w.strides,
+            tolerance: w.tolerance,
+            strides_checked: w.section.compared(),
+            converged_in_a_row: w.section.converged(),
+            worst_neuron: worst.map(|c| cpg.network.names[c.worst_neuron].clone()),
+            worst_deviation: worst.map(|c| c.worst_deviation),
+            worst_period_change: window
+                .iter()
+                .filter_map(|c| c.period_change)
+                .max_by(f64::total_cmp),
+        });
     }
 }
 
@@ -32,7 +128,11 @@ impl Observer for CpgObserver {
         let Some(cpg) = neuro::cpg_of(f.controller) else {
             return Ok(());
         };
-        let active = neuro::SwitchController::of(f.controller).is_none_or(|s| s.cpg_active());
+        let sw = neuro::SwitchController::of(f.controller);
+        if let Some(sw) = sw {
+            self.watch_switch(f, sw);
+        }
+        let active = sw.is_none_or(|s| s.cpg_active());
         if active {
             let names = &self.muscle_names;
             self.record
@@ -61,6 +161,8 @@ pub struct CpgReport {
     pub validity: Validity,
     /// The rule applied.
     pub rule: ValidityRule,
+    /// Whether the entrained CPG was periodic at the switch (None without a switch).
+    pub switch: Option<SwitchCheck>,
 }
 
 impl CpgReport {
@@ -69,6 +171,7 @@ impl CpgReport {
         obj: &SimulationObjective,
         values: &[f64],
         record: CpgRecord,
+        switch: Option<SwitchCheck>,
         ev: &Evaluation,
         rule: &ValidityRule,
     ) -> Result<Option<CpgReport>> {
@@ -90,6 +193,7 @@ impl CpgReport {
             diagnostics,
             validity,
             rule: rule.clone(),
+            switch,
         }))
     }
 }
@@ -109,7 +213,7 @@ impl SimulationObjective {
             None => self.simulate(values, Some(&mut rec))?,
         };
         let report = match rec.record {
-            Some(r) => CpgReport::new(self, values, r, &ev, rule)?,
+            Some(r) => CpgReport::new(self, values, r, rec.switch, &ev, rule)?,
             None => None,
         };
         Ok((ev, report))
@@ -132,7 +236,8 @@ fn analysis_json(a: &neuro::SignalAnalysis) -> Value {
 
 /// The report as JSON: `valid`, `checks`, `free_frequency_hz`, `entrained_frequency_hz`,
 /// `stride_frequency_hz`, `periodicity`, per neuron `gait` / `free` analyses of u and of
-/// the output y, `phase_lags`, `half_centres`, `excitation_shares`.
+/// the output y, `phase_lags`, `half_centres`, `excitation_shares`, and `switch` (null
+/// without a SwitchController; [`switch_json`]).
 pub fn cpg_json(r: &CpgReport) -> Value {
     let d = &r.diagnostics;
     let neurons: Vec<Value> = d
@@ -200,5 +305,86 @@ pub fn cpg_json(r: &CpgReport) -> Value {
         "phase_lags": lags,
         "half_centres": hcs,
         "excitation_shares": shares,
+        "switch": r.switch.as_ref().map_or(Value::Null, switch_json),
     })
+}
+
+/// [`SwitchCheck`] as JSON: `time_s`, `periodic_at_switch`, `strides`, `tolerance`,
+/// `strides_checked`, `converged_in_a_row`, `worst_neuron`, `worst_deviation`,
+/// `worst_period_change`.
+pub fn switch_json(s: &SwitchCheck) -> Value {
+    json!({
+        "time_s": s.time_s,
+        "periodic_at_switch": s.periodic_at_switch,
+        "strides": s.strides,
+        "tolerance": s.tolerance,
+        "strides_checked": s.strides_checked,
+        "converged_in_a_row": s.converged_in_a_row,
+        "worst_neuron": s.worst_neuron,
+        "worst_deviation": s.worst_deviation,
+        "worst_period_change": s.worst_period_change,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Override, Scenario};
+    use std::path::{Path, PathBuf};
+
+    fn study() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/study")
+    }
+
+    /// The switch check of the committed TLU two-step solution with the switch at `t`.
+    fn switch_at(t: Option<&str>) -> SwitchCheck {
+        let s = study();
+        let ov: Vec<Override> = t
+            .map(|t| {
+                Override::new(
+                    "CmaOptimizer.SimulationObjective.SwitchController.switch_time",
+                    t,
+                )
+            })
+            .into_iter()
+            .collect();
+        let o =
+            SimulationObjective::new(Scenario::load_with(&s.join("tlu-full.scone"), &ov).unwrap())
+                .unwrap();
+        let v = crate::results::read_par(&s.join("tlu-two-step.par"))
+            .unwrap()
+            .values_for(&o.space);
+        let (_, r) = o.cpg_report(&v, &ValidityRule::default(), None).unwrap();
+        let r = r.expect("the TLU drives from the switch on");
+        assert_eq!(
+            cpg_json(&r)["switch"],
+            switch_json(r.switch.as_ref().unwrap())
+        );
+        r.switch.unwrap()
+    }
+
+    #[test]
+    fn periodic_at_switch_rejects_an_early_switch_and_the_committed_5_s_switch() {
+        // At 0.5 s the reflex gait has made no complete stride: nothing was compared, so
+        // the CPG cannot be called periodic.
+        let early = switch_at(Some("0.5"));
+        assert!(!early.periodic_at_switch, "{early:?}");
+        assert_eq!((early.strides_checked, early.converged_in_a_row), (0, 0));
+        assert!(early.worst_deviation.is_none() && (early.time_s - 0.5).abs() < 1e-9);
+        // At the committed 5 s (observed): strides of ~1.14 s, the start-up stride
+        // (0.405 s → 1.135 s, period change 0.64) is within the last three, and the stride
+        // ending at 3.23 s moved a neuron by 5.0 % of its range: 1 converged stride of 3.
+        let at5 = switch_at(None);
+        assert!(!at5.periodic_at_switch, "{at5:?}");
+        assert_eq!((at5.strides, at5.tolerance), (3, 0.04));
+        assert_eq!((at5.strides_checked, at5.converged_in_a_row), (5, 1));
+        assert!(at5.worst_period_change.unwrap() > 0.5, "{at5:?}");
+        assert!(at5.worst_deviation.unwrap() > 0.04, "{at5:?}");
+        // At 8 s the same network has converged for four strides in a row: the check can
+        // pass, and within the last three strides nothing moved by the tolerance.
+        let at8 = switch_at(Some("8"));
+        assert!(at8.periodic_at_switch, "{at8:?}");
+        assert!(at8.converged_in_a_row >= 3, "{at8:?}");
+        assert!(at8.worst_deviation.unwrap() < 0.04 && at8.worst_period_change.unwrap() < 0.04);
+    }
 }
