@@ -60,6 +60,21 @@ impl Media {
     }
 }
 
+/// A CPG diagnostics table (`cpg_<ctrl>-<stage>.md`, [`crate::cpg_table`]) as the page lists
+/// it: a link to the file beside the page, a one-line verdict, and the table's text inline
+/// (the page stays self-contained).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TableLink {
+    /// Caption (plain text).
+    pub caption: String,
+    /// The file's name, relative to the page.
+    pub href: String,
+    /// One line, e.g. the validity verdict and whether the CPG was periodic at the switch.
+    pub summary: String,
+    /// The Markdown text.
+    pub markdown: String,
+}
+
 /// How one result was made.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct ProvenanceRow {
@@ -92,6 +107,8 @@ pub struct HtmlReport {
     pub fig5: Vec<Media>,
     /// CPG figures: every neuron in the gait beside a free run (issue 18).
     pub cpg: Vec<Media>,
+    /// CPG diagnostics tables, one per CPG result (issue 18).
+    pub cpg_tables: Vec<TableLink>,
     /// Provenance rows.
     pub provenance: Vec<ProvenanceRow>,
     /// Free-text lines shown under the provenance (warnings, what was left out).
@@ -150,7 +167,7 @@ impl HtmlReport {
              <title>{title}</title>\n<style>{CSS}</style>\n</head>\n<body>\n<h1>{title}</h1>\n"
         );
         h.push_str("<nav><a href=\"#table\">Table III</a> · <a href=\"#animations\">Animations</a> · <a href=\"#fig4\">Fig. 4</a> · <a href=\"#fig5\">Fig. 5</a> · ");
-        if !self.cpg.is_empty() {
+        if !self.cpg.is_empty() || !self.cpg_tables.is_empty() {
             h.push_str("<a href=\"#cpg\">CPG</a> · ");
         }
         h.push_str("<a href=\"#provenance\">Provenance</a></nav>\n");
@@ -193,7 +210,7 @@ impl HtmlReport {
             "fig",
         );
         // Only a report with a CPG result has the section (a reflex gait has no network).
-        if !self.cpg.is_empty() {
+        if !self.cpg.is_empty() || !self.cpg_tables.is_empty() {
             gallery(
                 &mut h,
                 "cpg",
@@ -205,6 +222,25 @@ impl HtmlReport {
                 &self.cpg,
                 "fig",
             );
+            // The gallery closed the section; the tables go inside it.
+            if h.ends_with("</section>\n") {
+                h.truncate(h.len() - "</section>\n".len());
+            }
+            if !self.cpg_tables.is_empty() {
+                h.push_str("<h3>Diagnostics tables</h3>\n<p>Per neuron the amplitude and frequency in the gait and free-running, phase lags, Matsuoka's condition per half-centre, excitation shares, whether the entrained CPG was periodic at the switch (§3.7.3), and the validity rule's verdict.</p>\n<ul class=\"cpg-tables\">\n");
+                for t in &self.cpg_tables {
+                    let _ = writeln!(
+                        h,
+                        "<li><a href=\"{}\">{}</a>: {}<details><summary>table</summary><pre>{}</pre></details></li>",
+                        esc(&t.href),
+                        esc(&t.caption),
+                        esc(&t.summary),
+                        esc(&t.markdown)
+                    );
+                }
+                h.push_str("</ul>\n");
+            }
+            h.push_str("</section>\n");
         }
         h.push_str("<section id=\"provenance\"><h2>Provenance</h2>\n");
         if self.provenance.is_empty() {
@@ -320,5 +356,19 @@ mod tests {
         let with = page.to_html(&norm);
         assert!(with.contains("<section id=\"cpg\">") && with.contains("href=\"#cpg\""));
         assert!(with.contains("alt=\"CPG: tlu-two-step\""));
+        assert!(!with.contains("cpg-tables"));
+        page.cpg_tables.push(TableLink {
+            caption: "CPG diagnostics: tlu-two-step".into(),
+            href: "cpg_tlu-two-step.md".into(),
+            summary: "valid; periodic at the switch (5 s): yes".into(),
+            markdown: "| a | b<c |".into(),
+        });
+        let tables = page.to_html(&norm);
+        let sec = &tables[tables.find("<section id=\"cpg\">").unwrap()..];
+        let sec = &sec[..sec.find("</section>").unwrap()];
+        assert!(sec.contains("<a href=\"cpg_tlu-two-step.md\">CPG diagnostics: tlu-two-step</a>"));
+        assert!(sec.contains("periodic at the switch (5 s): yes"));
+        assert!(sec.contains("<pre>| a | b&lt;c |</pre>"));
+        assert!(sec.contains("alt=\"CPG: tlu-two-step\""));
     }
 }

@@ -10,6 +10,8 @@
 pub mod aggregate;
 /// The CPG figure (issue 18): every neuron over two strides, gait beside free run.
 pub mod cpg_figure;
+/// The CPG diagnostics table (issue 18): `cpg_<ctrl>-<stage>.md`.
+pub mod cpg_table;
 mod csv;
 /// The crate's error type.
 pub mod error;
@@ -31,9 +33,10 @@ pub mod trace;
 pub mod writer;
 
 pub use cpg_figure::{two_strides, write_cpg_figure, CpgFigure};
+pub use cpg_table::{cpg_markdown, write_cpg_table, CpgTable};
 pub use error::{ReportError, Result};
 pub use figures::{write_fig4, write_fig5, Analysed, FIG4_PANELS, FIG5_MUSCLES};
-pub use html::{HtmlReport, Media, ProvenanceRow};
+pub use html::{HtmlReport, Media, ProvenanceRow, TableLink};
 pub use normative::{EmgBurst, NormCurve, NormalRange, Normative};
 pub use spatiotemporal::{spatiotemporal, Spatiotemporal};
 pub use stride::{

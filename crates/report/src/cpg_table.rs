@@ -1,0 +1,429 @@
+//! The CPG diagnostics table of issue 18 (`cpg_<ctrl>-<stage>.md`): per neuron the
+//! amplitude and dominant frequency in the gait and in a free run, the phase lags, the free
+//! against the entrained frequency, Matsuoka's oscillation condition per half-centre, each
+//! muscle's excitation shares, whether the entrained CPG was periodic at the switch
+//! (§3.7.3), and the validity rule's verdict. Plain data filled by the simulator (the same
+//! numbers as `replay --json`'s `cpg`); this module knows no physics.
+
+use crate::error::Result;
+use std::fmt::Write;
+use std::path::Path;
+
+/// One neuron in the gait and in the feedback-free run (membrane state u).
+#[derive(Debug, Clone, PartialEq)]
+pub struct NeuronRow {
+    /// Expanded name, e.g. `RGE_r`.
+    pub name: String,
+    /// A member of a half-centre.
+    pub rhythm: bool,
+    /// Verdict of the signal analysis (`periodic`, `damped`, …), amplitude [-] and dominant
+    /// frequency [Hz], in the gait and in the free run.
+    pub gait_verdict: String,
+    pub gait_amplitude: f64,
+    pub gait_frequency_hz: f64,
+    pub free_verdict: String,
+    pub free_amplitude: f64,
+    pub free_frequency_hz: f64,
+}
+
+/// Phase of `b` behind `a` [cycles], in the gait and in the free run (None unless both
+/// oscillate).
+#[derive(Debug, Clone, PartialEq)]
+pub struct LagRow {
+    /// `flexor_extensor` or `left_right`.
+    pub kind: String,
+    pub a: String,
+    pub b: String,
+    pub gait_cycles: Option<f64>,
+    pub free_cycles: Option<f64>,
+}
+
+/// A half-centre and Matsuoka's condition lower < a < upper.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HalfCentreRow {
+    pub neurons: [String; 2],
+    /// The interneurons mediating the inhibition (None: direct).
+    pub via: Option<String>,
+    pub interlimb: bool,
+    /// Effective mutual inhibition and the bounds 1 + τ_r/τ_a and 1 + b [-].
+    pub a: f64,
+    pub lower: f64,
+    pub upper: f64,
+    pub oscillates: bool,
+    /// Describing-function frequency estimate [Hz].
+    pub estimate_hz: Option<f64>,
+}
+
+/// Share of each path in a muscle's excitation [-].
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShareRow {
+    pub muscle: String,
+    pub cpg: f64,
+    pub reflex: f64,
+    pub vestibular: f64,
+}
+
+/// One check of the validity rule.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CheckRow {
+    pub name: String,
+    pub passed: bool,
+    pub detail: String,
+}
+
+/// Was the entrained CPG periodic at the switch (the `switch = periodic` criterion)?
+#[derive(Debug, Clone, PartialEq)]
+pub struct SwitchRow {
+    /// Switch time [s].
+    pub time_s: f64,
+    pub periodic_at_switch: bool,
+    /// Converged strides required and the relative tolerance [-].
+    pub strides: usize,
+    pub tolerance: f64,
+    pub strides_checked: usize,
+    pub converged_in_a_row: usize,
+    /// The largest relative state change over the deciding strides, its neuron, and the
+    /// largest relative period change [-].
+    pub worst_neuron: Option<String>,
+    pub worst_deviation: Option<f64>,
+    pub worst_period_change: Option<f64>,
+}
+
+/// Everything the table shows.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CpgTable {
+    pub title: String,
+    pub valid: bool,
+    pub checks: Vec<CheckRow>,
+    /// Free-run, entrained and stride frequency [Hz].
+    pub free_frequency_hz: f64,
+    pub entrained_frequency_hz: f64,
+    pub stride_frequency_hz: f64,
+    /// The periodicity measure (§3.7.1) of the free run: penalty [-], non-periodic signals.
+    pub periodicity_penalty: f64,
+    pub non_periodic: usize,
+    pub neurons: Vec<NeuronRow>,
+    pub phase_lags: Vec<LagRow>,
+    pub half_centres: Vec<HalfCentreRow>,
+    pub shares: Vec<ShareRow>,
+    /// None without a reflex-to-CPG switch.
+    pub switch: Option<SwitchRow>,
+}
+
+/// A number as the table writes it: 4 decimals, or 3 significant digits in scientific
+/// notation outside [0.01, 10⁴) (a flat neuron's 1e-6 stays visible); `0` for zero.
+pub fn num(x: f64) -> String {
+    if x == 0.0 {
+        "0".into()
+    } else if !x.is_finite() {
+        format!("{x}")
+    } else if (0.01..1e4).contains(&x.abs()) {
+        format!("{x:.4}")
+    } else {
+        format!("{x:.3e}")
+    }
+}
+
+fn opt(x: Option<f64>) -> String {
+    x.map_or("—".into(), num)
+}
+
+fn yes(b: bool) -> &'static str {
+    if b {
+        "yes"
+    } else {
+        "no"
+    }
+}
+
+/// Markdown cells may not hold `|` or a line break.
+fn cell(s: &str) -> String {
+    s.replace('|', "\\|").replace(['\n', '\r'], " ")
+}
+
+/// A Markdown table: the header, then one row per entry of `rows` (cells already escaped).
+fn table(m: &mut String, header: &[&str], rows: impl IntoIterator<Item = Vec<String>>) {
+    let _ = writeln!(m, "| {} |", header.join(" | "));
+    let _ = writeln!(m, "|{}", "---|".repeat(header.len()));
+    for r in rows {
+        let _ = writeln!(m, "| {} |", r.join(" | "));
+    }
+}
+
+/// The table as Markdown.
+pub fn cpg_markdown(t: &CpgTable) -> String {
+    let mut m = String::new();
+    let _ = writeln!(m, "# {}\n", cell(&t.title));
+    let failed: Vec<String> = t
+        .checks
+        .iter()
+        .filter(|c| !c.passed)
+        .map(|c| cell(&c.name))
+        .collect();
+    let _ = writeln!(
+        m,
+        "**Validity rule: {}**{}\n",
+        if t.valid { "valid" } else { "INVALID" },
+        if failed.is_empty() {
+            String::new()
+        } else {
+            format!(" (failed: {})", failed.join(", "))
+        }
+    );
+    table(
+        &mut m,
+        &["Check", "Passed", "Detail"],
+        t.checks
+            .iter()
+            .map(|c| vec![cell(&c.name), yes(c.passed).into(), cell(&c.detail)]),
+    );
+    m.push_str("\n## Frequencies\n\n");
+    table(
+        &mut m,
+        &[
+            "Free run [Hz]",
+            "Entrained [Hz]",
+            "Stride [Hz]",
+            "Free-run periodicity penalty",
+            "Non-periodic signals",
+        ],
+        [vec![
+            num(t.free_frequency_hz),
+            num(t.entrained_frequency_hz),
+            num(t.stride_frequency_hz),
+            num(t.periodicity_penalty),
+            t.non_periodic.to_string(),
+        ]],
+    );
+    m.push_str("\n## Switch (§3.7.3)\n\n");
+    match &t.switch {
+        None => m.push_str("No reflex-to-CPG switch: the CPG drives throughout.\n"),
+        Some(s) => {
+            let _ = writeln!(
+                m,
+                "Criterion of `switch = periodic`: the state at successive right-leg stance onsets \
+                 within {} of each neuron's per-stride range and the stride period within {}, for \
+                 {} strides in a row.\n",
+                num(s.tolerance),
+                num(s.tolerance),
+                s.strides
+            );
+            table(
+                &mut m,
+                &[
+                    "Switch [s]",
+                    "Periodic at switch",
+                    "Strides checked",
+                    "Converged in a row",
+                    "Worst neuron",
+                    "Worst deviation",
+                    "Worst period change",
+                ],
+                [vec![
+                    num(s.time_s),
+                    yes(s.periodic_at_switch).into(),
+                    s.strides_checked.to_string(),
+                    s.converged_in_a_row.to_string(),
+                    s.worst_neuron.as_deref().map_or("—".into(), cell),
+                    opt(s.worst_deviation),
+                    opt(s.worst_period_change),
+                ]],
+            );
+        }
+    }
+    m.push_str("\n## Neurons (membrane state u)\n\n");
+    table(
+        &mut m,
+        &[
+            "Neuron",
+            "Rhythm",
+            "Gait",
+            "Gait amplitude",
+            "Gait frequency [Hz]",
+            "Free run",
+            "Free amplitude",
+            "Free frequency [Hz]",
+        ],
+        t.neurons.iter().map(|n| {
+            vec![
+                cell(&n.name),
+                yes(n.rhythm).into(),
+                cell(&n.gait_verdict),
+                num(n.gait_amplitude),
+                num(n.gait_frequency_hz),
+                cell(&n.free_verdict),
+                num(n.free_amplitude),
+                num(n.free_frequency_hz),
+            ]
+        }),
+    );
+    m.push_str("\n## Phase lags (b behind a) [cycles]\n\n");
+    table(
+        &mut m,
+        &["Kind", "a", "b", "Gait", "Free run"],
+        t.phase_lags.iter().map(|l| {
+            vec![
+                cell(&l.kind),
+                cell(&l.a),
+                cell(&l.b),
+                opt(l.gait_cycles),
+                opt(l.free_cycles),
+            ]
+        }),
+    );
+    m.push_str("\n## Half-centres: Matsuoka's condition 1 + τr/τa < a < 1 + b\n\n");
+    table(
+        &mut m,
+        &[
+            "Neurons",
+            "Via",
+            "Interlimb",
+            "a",
+            "Lower",
+            "Upper",
+            "Oscillates",
+            "Estimate [Hz]",
+        ],
+        t.half_centres.iter().map(|h| {
+            vec![
+                format!("{} ↔ {}", cell(&h.neurons[0]), cell(&h.neurons[1])),
+                h.via.as_deref().map_or("direct".into(), cell),
+                yes(h.interlimb).into(),
+                num(h.a),
+                num(h.lower),
+                num(h.upper),
+                yes(h.oscillates).into(),
+                opt(h.estimate_hz),
+            ]
+        }),
+    );
+    m.push_str("\n## Excitation shares\n\n");
+    table(
+        &mut m,
+        &["Muscle", "CPG", "Reflex", "Vestibular"],
+        t.shares.iter().map(|s| {
+            vec![
+                cell(&s.muscle),
+                num(s.cpg),
+                num(s.reflex),
+                num(s.vestibular),
+            ]
+        }),
+    );
+    m
+}
+
+/// Writes the table as Markdown, atomically.
+pub fn write_cpg_table(path: &Path, t: &CpgTable) -> Result<()> {
+    crate::error::write_atomic(path, cpg_markdown(t).as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn table(periodic: bool) -> CpgTable {
+        CpgTable {
+            title: "CPG: TLU | two-step".into(),
+            valid: false,
+            checks: vec![
+                CheckRow {
+                    name: "full_duration".into(),
+                    passed: true,
+                    detail: "20 s of 20 s".into(),
+                },
+                CheckRow {
+                    name: "rhythm:RGE_r".into(),
+                    passed: false,
+                    detail: "amplitude 1e-6 < 0.1 × free".into(),
+                },
+            ],
+            free_frequency_hz: 2.3,
+            entrained_frequency_hz: 0.7869,
+            stride_frequency_hz: 0.7866,
+            periodicity_penalty: 0.0,
+            non_periodic: 0,
+            neurons: vec![NeuronRow {
+                name: "RGE_r".into(),
+                rhythm: true,
+                gait_verdict: "flat".into(),
+                gait_amplitude: 1.2e-6,
+                gait_frequency_hz: 0.0,
+                free_verdict: "damped".into(),
+                free_amplitude: 5.5e-3,
+                free_frequency_hz: 2.3,
+            }],
+            phase_lags: vec![LagRow {
+                kind: "left_right".into(),
+                a: "RGF_r".into(),
+                b: "RGF_l".into(),
+                gait_cycles: Some(0.5),
+                free_cycles: None,
+            }],
+            half_centres: vec![HalfCentreRow {
+                neurons: ["RGE_r".into(), "RGE_l".into()],
+                via: None,
+                interlimb: true,
+                a: 1.259,
+                lower: 1.428,
+                upper: 3.5,
+                oscillates: false,
+                estimate_hz: None,
+            }],
+            shares: vec![ShareRow {
+                muscle: "soleus_r".into(),
+                cpg: 0.25,
+                reflex: 0.7,
+                vestibular: 0.05,
+            }],
+            switch: Some(SwitchRow {
+                time_s: 0.5,
+                periodic_at_switch: periodic,
+                strides: 3,
+                tolerance: 0.04,
+                strides_checked: 0,
+                converged_in_a_row: 0,
+                worst_neuron: None,
+                worst_deviation: None,
+                worst_period_change: None,
+            }),
+        }
+    }
+
+    #[test]
+    fn the_table_shows_the_verdict_the_failed_checks_and_the_numbers() {
+        let m = cpg_markdown(&table(false));
+        assert!(m.starts_with("# CPG: TLU \\| two-step\n"), "{m}");
+        assert!(m.contains("**Validity rule: INVALID** (failed: rhythm:RGE_r)"));
+        assert!(m.contains("| rhythm:RGE_r | no | amplitude 1e-6 < 0.1 × free |"));
+        // A flat neuron's amplitude stays visible.
+        assert!(
+            m.contains("| RGE_r | yes | flat | 1.200e-6 | 0 | damped | 5.500e-3 | 2.3000 |"),
+            "{m}"
+        );
+        assert!(m.contains("| left_right | RGF_r | RGF_l | 0.5000 | — |"));
+        assert!(m.contains("| RGE_r ↔ RGE_l | direct | yes | 1.2590 | 1.4280 | 3.5000 | no | — |"));
+        assert!(m.contains("| soleus_r | 0.2500 | 0.7000 | 0.0500 |"));
+        assert!(m.contains("| 0.5000 | no | 0 | 0 | — | — | — |"), "{m}");
+        assert!(cpg_markdown(&table(true)).contains("| 0.5000 | yes |"));
+        let mut none = table(true);
+        none.switch = None;
+        assert!(cpg_markdown(&none).contains("No reflex-to-CPG switch"));
+    }
+
+    #[test]
+    fn the_table_is_written_atomically_and_a_non_file_is_not_replaced() {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("cpg_tlu-two-step.md");
+        write_cpg_table(&p, &table(false)).unwrap();
+        assert_eq!(
+            std::fs::read_to_string(&p).unwrap(),
+            cpg_markdown(&table(false))
+        );
+        // A folder in the way is an error, and stays a folder.
+        let q = d.path().join("dir.md");
+        std::fs::create_dir(&q).unwrap();
+        assert!(write_cpg_table(&q, &table(false)).is_err());
+        assert!(q.is_dir());
+    }
+}
