@@ -85,6 +85,60 @@ fn report_html_of_the_study_opens_in_headless_chromium() {
     }
     assert_eq!(cpg.len(), drove, "{cpg:?}");
     assert_eq!(text.matches("alt=\"CPG: ").count(), drove);
+    // ... and its diagnostics table, listed in `report --json` and in the CPG section.
+    let tables = j["cpg_tables"].as_array().unwrap();
+    assert_eq!(tables.len(), drove, "{tables:?}");
+    for t in tables {
+        let p = PathBuf::from(t.as_str().unwrap());
+        let name = p.file_name().unwrap().to_string_lossy().to_string();
+        assert!(
+            name.starts_with("cpg_") && name.ends_with(".md") && p.is_file(),
+            "{name}"
+        );
+        assert!(
+            text.contains(&format!("<a href=\"{name}\">")),
+            "{name} not listed"
+        );
+    }
+    // The TLU two-step table holds what `replay --json` says of the switch at 5 s.
+    let tlu = out_dir.join("cpg_tlu-two-step.md");
+    if tlu.is_file() {
+        let o = Command::cargo_bin("cpg-walk")
+            .unwrap()
+            .arg("replay")
+            .arg(study.join("tlu-two-step.par"))
+            .arg("--out")
+            .arg(tmp.path().join("tlu.mcap"))
+            .arg("--json")
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let r: Value = serde_json::from_slice(&o.stdout).unwrap();
+        let sw = &r["cpg"]["switch"];
+        let num = |v: &Value| report::cpg_table::num(v.as_f64().unwrap());
+        let row = format!(
+            "| {} | {} | {} | {} | {} | {} | {} |",
+            num(&sw["time_s"]),
+            if sw["periodic_at_switch"] == true {
+                "yes"
+            } else {
+                "no"
+            },
+            sw["strides_checked"],
+            sw["converged_in_a_row"],
+            sw["worst_neuron"].as_str().unwrap(),
+            num(&sw["worst_deviation"]),
+            num(&sw["worst_period_change"])
+        );
+        let md = std::fs::read_to_string(&tlu).unwrap();
+        assert!(md.contains(&row), "{row} not in\n{md}");
+        assert!(md.contains(&format!(
+            "| {} | {} | {} |",
+            num(&r["cpg"]["free_frequency_hz"]),
+            num(&r["cpg"]["entrained_frequency_hz"]),
+            num(&r["cpg"]["stride_frequency_hz"])
+        )));
+    }
     assert_eq!(text.contains("<section id=\"cpg\">"), drove > 0);
     if drove < 8 {
         eprintln!("only {drove} of 8 committed CPG solutions reach the switch at 5 s: {drove} CPG figures");

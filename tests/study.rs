@@ -645,6 +645,23 @@ fn quick_multi_seed_study_reports_the_aggregate() {
             }
         }
         assert!(!rep.join("cpg_ubg-mimic.svg").exists());
+        // ... and its diagnostics table (issue 18), with the verdict and the switch check.
+        for c in ["ubg", "tlu"] {
+            for st in ["two-step", "step1", "step2", "step3"] {
+                let f = rep.join(format!("cpg_{c}-{st}.md"));
+                let md =
+                    std::fs::read_to_string(&f).unwrap_or_else(|e| panic!("{}: {e}", f.display()));
+                assert!(
+                    md.contains("**Validity rule: ")
+                        && md.contains("| Switch [s] | Periodic at switch")
+                        // The quick switch at 0.5 s: no stride compared, not periodic.
+                        && md.contains("| 0.5000 | no | 0 | 0 | — | — | — |"),
+                    "{}",
+                    f.display()
+                );
+            }
+        }
+        assert!(!rep.join("cpg_ubg-mimic.md").exists());
     }
     let md = std::fs::read(out.join("table3-seeds.md")).unwrap();
     assert!(report().status.success());

@@ -125,6 +125,16 @@ pub fn replay(a: ReplayArgs, cancel: std::sync::Arc<AtomicBool>) -> Result<()> {
         for f in c.validity.failures() {
             println!("    fails {}: {}", f.name, f.detail);
         }
+        if let Some(s) = &c.switch {
+            println!(
+                "  switch at {:.3} s: entrained CPG {}periodic ({} of {} strides converged in a row, {} compared)",
+                s.time_s,
+                if s.periodic_at_switch { "" } else { "NOT " },
+                s.converged_in_a_row,
+                s.strides,
+                s.strides_checked
+            );
+        }
     }
     Ok(())
 }
@@ -416,6 +426,7 @@ pub fn print_report(r: &study::ReportOutcome, as_json: bool) {
             "curves": s(&f.curves),
             "readme": f.readme.display().to_string(),
             "cpg_figures": s(&r.cpg_figures),
+            "cpg_tables": s(&r.cpg_tables),
             "html": r.html.display().to_string(),
             "rows": serde_json::to_value(&f.rows).unwrap_or(Value::Null),
             "warnings": warnings,
@@ -435,6 +446,7 @@ pub fn print_report(r: &study::ReportOutcome, as_json: bool) {
         .chain(&f.fig5)
         .chain(&f.curves)
         .chain(&r.cpg_figures)
+        .chain(&r.cpg_tables)
         .chain([&f.readme, &r.html]);
     for p in written {
         println!("wrote   {}", p.display());

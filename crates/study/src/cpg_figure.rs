@@ -1,9 +1,11 @@
 //! The CPG figure of a result (issue 18, [`report::cpg_figure`]): its `.par` re-simulated
 //! with the CPG recorded while it drives the muscles (from the switch on), beside a
-//! feedback-free run of the same network from its initial state.
+//! feedback-free run of the same network from its initial state; and its diagnostics
+//! table ([`cpg_table_of`], the numbers of `replay --json`'s `cpg`).
 
-use report::CpgFigure;
-use sim::cpg::{CpgObserver, Tee};
+use neuro::ValidityRule;
+use report::{CpgFigure, CpgTable};
+use sim::cpg::CpgReport;
 use sim::results::read_par;
 use sim::{Frame, Observer, Result, Scenario, SimulationObjective};
 use std::path::Path;
@@ -43,23 +45,53 @@ pub fn cpg_figure_of(
     scenario: &Path,
     overrides: &[sim::Override],
 ) -> Result<Option<CpgFigure>> {
+    Ok(cpg_result_of(par, scenario, overrides, &ValidityRule::default())?.and_then(|r| r.figure))
+}
+
+/// A CPG result's figure and diagnostics ([`cpg_result_of`]).
+pub struct CpgResult {
+    /// None when the record is too short to draw.
+    pub figure: Option<CpgFigure>,
+    /// The diagnostics and the verdict of the rule, as `replay --json` gives them.
+    pub report: CpgReport,
+}
+
+/// Re-simulates `par` under `scenario` (with `overrides`) once, recording the CPG, and
+/// diagnoses it under `rule`; None when the controller has no CPG or the CPG never drove.
+pub fn cpg_result_of(
+    par: &Path,
+    scenario: &Path,
+    overrides: &[sim::Override],
+    rule: &ValidityRule,
+) -> Result<Option<CpgResult>> {
     let o = SimulationObjective::new(Scenario::load_with(scenario, overrides)?)?;
     let v = read_par(par)?.values_for(&o.space);
-    let mut rec = CpgObserver::new(&o.info);
     let mut free = FreeRun {
         duration: free_run_duration(),
         run: None,
     };
-    o.simulate(&v, Some(&mut Tee(&mut rec, &mut free)))?;
-    let (Some(record), Some((names, dt, free_u))) = (rec.record, free.run) else {
+    let (_, report) = o.cpg_report(&v, rule, Some(&mut free))?;
+    let Some(report) = report else {
         return Ok(None);
     };
+    let figure = free
+        .run
+        .and_then(|(names, dt, free_u)| figure_of(&report.record, names, dt, free_u));
+    Ok(Some(CpgResult { figure, report }))
+}
+
+fn figure_of(
+    record: &neuro::CpgRecord,
+    names: Vec<String>,
+    dt: f64,
+    free_u: Vec<Vec<f64>>,
+) -> Option<CpgFigure> {
     if record.len() < 2 {
-        return Ok(None);
+        return None;
     }
     // The network lists the right leg's neurons, then the left leg's (neuro::cpg).
     if names.len() % 2 != 0 || names.is_empty() {
-        return Ok(None);
+        return None;
     }
     let m = names.len() / 2;
     let neurons = names[..m]
@@ -67,7 +99,7 @@ pub fn cpg_figure_of(
         .map(|n| n.strip_suffix("_r").unwrap_or(n).to_string())
         .collect();
     let split = |u: &[Vec<f64>]| -> [Vec<Vec<f64>>; 2] { [u[..m].to_vec(), u[m..2 * m].to_vec()] };
-    Ok(Some(CpgFigure {
+    Some(CpgFigure {
         neurons,
         gait_t: record.t.clone(),
         gait: split(&record.u),
@@ -77,7 +109,101 @@ pub fn cpg_figure_of(
         ],
         free_dt: dt,
         free: split(&free_u),
-    }))
+    })
+}
+
+/// The diagnostics table of a CPG result ([`report::cpg_table`]), with the numbers of
+/// `replay --json`'s `cpg` ([`sim::cpg::cpg_json`]).
+pub fn cpg_table_of(r: &CpgReport, title: &str) -> CpgTable {
+    use neuro::diagnostics::{amplitude_of, Coupling, LagKind};
+    use report::cpg_table::*;
+    let d = &r.diagnostics;
+    CpgTable {
+        title: title.to_string(),
+        valid: r.validity.valid,
+        checks: r
+            .validity
+            .checks
+            .iter()
+            .map(|c| CheckRow {
+                name: c.name.clone(),
+                passed: c.passed,
+                detail: c.detail.clone(),
+            })
+            .collect(),
+        free_frequency_hz: d.free_frequency,
+        entrained_frequency_hz: d.entrained_frequency,
+        stride_frequency_hz: d.stride_frequency,
+        periodicity_penalty: d.periodicity.penalty,
+        non_periodic: d.periodicity.non_periodic,
+        neurons: d
+            .neurons
+            .iter()
+            .map(|n| NeuronRow {
+                name: n.name.clone(),
+                rhythm: n.rhythm,
+                gait_verdict: n.gait.verdict.as_str().to_string(),
+                gait_amplitude: amplitude_of(&n.gait),
+                gait_frequency_hz: n.gait.frequency,
+                free_verdict: n.free.verdict.as_str().to_string(),
+                free_amplitude: amplitude_of(&n.free),
+                free_frequency_hz: n.free.frequency,
+            })
+            .collect(),
+        phase_lags: d
+            .phase_lags
+            .iter()
+            .map(|l| LagRow {
+                kind: match l.kind {
+                    LagKind::FlexorExtensor => "flexor_extensor",
+                    LagKind::LeftRight => "left_right",
+                }
+                .to_string(),
+                a: l.a.clone(),
+                b: l.b.clone(),
+                gait_cycles: l.gait,
+                free_cycles: l.free,
+            })
+            .collect(),
+        half_centres: d
+            .half_centres
+            .iter()
+            .map(|h| HalfCentreRow {
+                neurons: h.neurons.clone(),
+                via: match &h.coupling {
+                    Coupling::Direct => None,
+                    Coupling::Mediated { via } => Some(via.join(", ")),
+                },
+                interlimb: h.interlimb,
+                a: h.a,
+                lower: h.lower,
+                upper: h.upper,
+                oscillates: h.oscillates,
+                estimate_hz: h.estimate_hz,
+            })
+            .collect(),
+        shares: d
+            .shares
+            .iter()
+            .map(|s| ShareRow {
+                muscle: s.muscle.clone(),
+                cpg: s.cpg,
+                reflex: s.reflex,
+                vestibular: s.vestibular,
+            })
+            .collect(),
+        switch: r.switch.as_ref().map(|s| SwitchRow {
+            time_s: s.time_s,
+            periodic_at_switch: s.periodic_at_switch,
+            strides: s.strides,
+            tolerance: s.tolerance,
+            strides_checked: s.strides_checked,
+            converged_in_a_row: s.converged_in_a_row,
+            worst_neuron: s.worst_neuron.clone(),
+            worst_deviation: s.worst_deviation,
+            worst_period_change: s.worst_period_change,
+        }),
+    }
 }
 
 #[cfg(test)]
@@ -115,5 +241,106 @@ mod tests {
         )
         .unwrap();
         assert!(r.is_none());
+    }
+
+    #[test]
+    fn the_diagnostics_table_holds_the_numbers_of_replay_json() {
+        let m = models();
+        let scn = m.join("study/tlu-step1.scone");
+        let rule = ValidityRule::default();
+        let r = cpg_result_of(&m.join("study/tlu-step1.par"), &scn, &[], &rule)
+            .unwrap()
+            .expect("a CPG result");
+        assert!(r.figure.is_some());
+        let j = sim::cpg::cpg_json(&r.report);
+        let t = cpg_table_of(&r.report, "TLU step 1");
+        let md = report::cpg_markdown(&t);
+        let num = |v: &serde_json::Value| report::cpg_table::num(v.as_f64().unwrap());
+        let yes = |v: &serde_json::Value| if v.as_bool().unwrap() { "yes" } else { "no" };
+        assert!(md.contains(if j["valid"] == true {
+            "**Validity rule: valid**"
+        } else {
+            "**Validity rule: INVALID** (failed: "
+        }));
+        for c in j["checks"].as_array().unwrap() {
+            let row = format!(
+                "| {} | {} | {} |",
+                c["name"].as_str().unwrap(),
+                yes(&c["passed"]),
+                c["detail"].as_str().unwrap().replace('|', "\\|")
+            );
+            assert!(md.contains(&row), "{row} not in\n{md}");
+        }
+        let freq = format!(
+            "| {} | {} | {} | {} |",
+            num(&j["free_frequency_hz"]),
+            num(&j["entrained_frequency_hz"]),
+            num(&j["stride_frequency_hz"]),
+            num(&j["periodicity"]["penalty"])
+        );
+        assert!(md.contains(&freq), "{freq}");
+        let neurons = j["neurons"].as_array().unwrap();
+        assert_eq!(neurons.len(), 20, "the TLU's 20 neurons");
+        for n in neurons {
+            let row = format!(
+                "| {} | {} | {} | {} | {} | {} | {} | {} |",
+                n["name"].as_str().unwrap(),
+                yes(&n["rhythm"]),
+                n["gait"]["verdict"].as_str().unwrap(),
+                num(&n["gait"]["amplitude"]),
+                num(&n["gait"]["frequency_hz"]),
+                n["free"]["verdict"].as_str().unwrap(),
+                num(&n["free"]["amplitude"]),
+                num(&n["free"]["frequency_hz"])
+            );
+            assert!(md.contains(&row), "{row} not in\n{md}");
+        }
+        for h in j["half_centres"].as_array().unwrap() {
+            let row = format!(
+                "| {} | {} | {} | {} |",
+                num(&h["a"]),
+                num(&h["lower"]),
+                num(&h["upper"]),
+                yes(&h["oscillates"])
+            );
+            assert!(md.contains(&row), "{row}");
+        }
+        for l in j["phase_lags"].as_array().unwrap() {
+            let c = |v: &serde_json::Value| v.as_f64().map_or("—".into(), report::cpg_table::num);
+            let row = format!(
+                "| {} | {} | {} | {} | {} |",
+                l["kind"].as_str().unwrap(),
+                l["a"].as_str().unwrap(),
+                l["b"].as_str().unwrap(),
+                c(&l["gait_cycles"]),
+                c(&l["free_cycles"])
+            );
+            assert!(md.contains(&row), "{row}");
+        }
+        let shares = j["excitation_shares"].as_array().unwrap();
+        assert_eq!(shares.len(), 18);
+        for s in shares {
+            let row = format!(
+                "| {} | {} | {} | {} |",
+                s["muscle"].as_str().unwrap(),
+                num(&s["cpg"]),
+                num(&s["reflex"]),
+                num(&s["vestibular"])
+            );
+            assert!(md.contains(&row), "{row}");
+        }
+        // The switch at the committed 5 s: observed not periodic yet (see sim::cpg's test).
+        let sw = &j["switch"];
+        assert_eq!(sw["periodic_at_switch"], false);
+        let row = format!(
+            "| {} | no | {} | {} | {} | {} | {} |",
+            num(&sw["time_s"]),
+            sw["strides_checked"],
+            sw["converged_in_a_row"],
+            sw["worst_neuron"].as_str().unwrap(),
+            num(&sw["worst_deviation"]),
+            num(&sw["worst_period_change"])
+        );
+        assert!(md.contains(&row), "{row} not in\n{md}");
     }
 }

@@ -191,12 +191,44 @@ pub struct PageNotes {
     pub warnings: Vec<Warning>,
 }
 
+/// How the page lists a CPG diagnostics table written at `path` (beside the page).
+pub fn table_link(path: &Path, t: &report::CpgTable) -> report::TableLink {
+    let name = path
+        .file_name()
+        .map_or(String::new(), |n| n.to_string_lossy().to_string());
+    let failed: Vec<&str> = t
+        .checks
+        .iter()
+        .filter(|c| !c.passed)
+        .map(|c| c.name.as_str())
+        .collect();
+    let mut summary = if t.valid {
+        "valid".to_string()
+    } else {
+        format!("invalid (failed: {})", failed.join(", "))
+    };
+    if let Some(s) = &t.switch {
+        summary.push_str(&format!(
+            "; periodic at the switch ({} s): {}",
+            report::cpg_table::num(s.time_s),
+            if s.periodic_at_switch { "yes" } else { "no" }
+        ));
+    }
+    report::TableLink {
+        caption: t.title.clone(),
+        href: name,
+        summary,
+        markdown: report::cpg_markdown(t),
+    }
+}
+
 /// Writes the page of the report in `files` (traces `traces` of folder `dir`) to `out`.
 pub fn write(
     dir: &Path,
     traces: &[PathBuf],
     files: &ReportFiles,
     cpg_figures: &[PathBuf],
+    cpg_tables: Vec<report::TableLink>,
     out: &Path,
 ) -> Result<PageNotes> {
     let title = format!(
@@ -216,6 +248,7 @@ pub fn write(
                 .map_err(report_err)?,
         );
     }
+    page.cpg_tables = cpg_tables;
     let mut warnings = Vec::new();
     let mut sim_warnings = Vec::new();
     page.provenance = study_rows(dir);

@@ -1,6 +1,7 @@
 //! The study's last stage, also `cpg-walk report`: trace every result of a folder that has
 //! no trace yet, then write Table III and Figs. 4–5 from all traces ([`report`] crate), and
-//! `report.html` with an animation of each solution ([`crate::html`]).
+//! `report.html` with an animation of each solution ([`crate::html`]), and for each CPG
+//! result its figure and diagnostics table ([`crate::cpg_figure`]).
 
 use crate::trace::{
     default_trace_path, labels_for, report_err, save, trace_par, LabelOverrides, TRACE_EXT,
@@ -22,6 +23,9 @@ pub struct ReportOutcome {
     pub files: ReportFiles,
     /// CPG figures (`cpg_<ctrl>-<stage>.svg`), one per CPG result with a scenario beside it.
     pub cpg_figures: Vec<PathBuf>,
+    /// CPG diagnostics tables (`cpg_<ctrl>-<stage>.md`), one per CPG result with a scenario
+    /// beside it.
+    pub cpg_tables: Vec<PathBuf>,
     /// The page (`report.html`).
     pub html: PathBuf,
     /// Traces the page has no animation of (no `.par` or scenario beside them), one line each.
@@ -95,14 +99,19 @@ pub fn write_report(
         traced.push(tpath);
     }
     let out = out.map_or_else(|| dir.join("report"), Path::to_path_buf);
-    // 2. The CPG figure of every CPG result (issue 18): neurons in the gait and free-running;
-    // before Table III, so that a CPG gait too short to analyse still shows its network.
+    // 2. The CPG figure and diagnostics table of every CPG result (issue 18): neurons in the
+    // gait and free-running; before Table III, so that a CPG gait too short to analyse still
+    // shows its network. The rule is the study's (`cpg-validity.zml` beside the .par), else
+    // the default that `replay --json` applies.
     let mut cpg_figures = Vec::new();
+    let mut cpg_tables = Vec::new();
+    let mut cpg_links = Vec::new();
+    let rule = crate::robustness::validity_rule(dir)?.unwrap_or_default();
     for par in report_pars(dir)? {
         let Some(scn) = scenario_beside(&par) else {
             continue;
         };
-        let Some(fig) = crate::cpg_figure::cpg_figure_of(&par, &scn, &[])? else {
+        let Some(res) = crate::cpg_figure::cpg_result_of(&par, &scn, &[], &rule)? else {
             continue;
         };
         let stem = par
@@ -110,11 +119,24 @@ pub fn write_report(
             .map_or(String::new(), |s| s.to_string_lossy().to_string());
         let labels = labels_for(&par, &LabelOverrides::default());
         std::fs::create_dir_all(&out).map_err(Error::io(&out))?;
-        let path = out.join(format!("cpg_{}.svg", report::writer::slug(&stem)));
-        match report::write_cpg_figure(&path, &format!("CPG neurons: {}", labels.label), &fig) {
-            Ok(()) => cpg_figures.push(path),
-            Err(e) => trace_warnings.push(Warning::in_file(&par, format!("no CPG figure: {e}"))),
+        let slug = report::writer::slug(&stem);
+        if let Some(fig) = &res.figure {
+            let path = out.join(format!("cpg_{slug}.svg"));
+            match report::write_cpg_figure(&path, &format!("CPG neurons: {}", labels.label), fig) {
+                Ok(()) => cpg_figures.push(path),
+                Err(e) => {
+                    trace_warnings.push(Warning::in_file(&par, format!("no CPG figure: {e}")))
+                }
+            }
         }
+        let table = crate::cpg_figure::cpg_table_of(
+            &res.report,
+            &format!("CPG diagnostics: {} ({})", labels.label, stem),
+        );
+        let path = out.join(format!("cpg_{slug}.md"));
+        report::write_cpg_table(&path, &table).map_err(report_err)?;
+        cpg_links.push(crate::html::table_link(&path, &table));
+        cpg_tables.push(path);
     }
     // 3. Load every trace and write the report.
     let mut paths: Vec<PathBuf> = std::fs::read_dir(dir)
@@ -159,7 +181,7 @@ pub fn write_report(
     };
     // 4. report.html: the table, figures, an animation of each solution, provenance.
     let html = out.join(crate::html::HTML);
-    let page = crate::html::write(dir, &paths, &files, &cpg_figures, &html)?;
+    let page = crate::html::write(dir, &paths, &files, &cpg_figures, cpg_links, &html)?;
     trace_warnings.extend(page.warnings);
     Ok(ReportOutcome {
         traced,
@@ -167,6 +189,7 @@ pub fn write_report(
         out,
         files,
         cpg_figures,
+        cpg_tables,
         html,
         page_notes: page.notes,
         trace_warnings,
