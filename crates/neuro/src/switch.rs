@@ -170,9 +170,9 @@ impl PoincareSection {
     /// when the stride that ended now completes `strides` converged strides in a row
     /// (tolerance `tol`, relative).
     pub fn observe(&mut self, t: f64, u: &[f64], stance: bool, strides: usize, tol: f64) -> bool {
-        for i in 0..u.len() {
-            self.lo[i] = self.lo[i].min(u[i]);
-            self.hi[i] = self.hi[i].max(u[i]);
+        for ((lo, hi), &ui) in self.lo.iter_mut().zip(&mut self.hi).zip(u) {
+            *lo = lo.min(ui);
+            *hi = hi.max(ui);
         }
         let onset = stance && !self.was_stance;
         self.was_stance = stance;
@@ -183,9 +183,9 @@ impl PoincareSection {
             let period = t - t0;
             let mut state_ok = true;
             let (mut worst_neuron, mut worst_deviation) = (0, f64::NEG_INFINITY);
-            for i in 0..u.len() {
+            for (i, &ui) in u.iter().enumerate() {
                 let range = (self.hi[i] - self.lo[i]).max(RANGE_FLOOR);
-                let du = (u[i] - self.section[i]).abs();
+                let du = (ui - self.section[i]).abs();
                 state_ok &= du < tol * range;
                 if du / range > worst_deviation {
                     (worst_neuron, worst_deviation) = (i, du / range);

@@ -90,7 +90,7 @@ fn figure_of(
         return None;
     }
     // The network lists the right leg's neurons, then the left leg's (neuro::cpg).
-    if names.len() % 2 != 0 || names.is_empty() {
+    if !names.len().is_multiple_of(2) || names.is_empty() {
         return None;
     }
     let m = names.len() / 2;
