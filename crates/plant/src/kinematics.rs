@@ -95,6 +95,37 @@ pub fn kinematics(model: &Model, q: &VecN, qd: &VecN, k: &mut Kinematics) {
 }
 
 impl Kinematics {
+    /// Link angular velocities and COM velocities for the generalized velocities `qd` at this
+    /// pose: [`kinematics`]'s velocity part, operation for operation, without the pose, the
+    /// sines and cosines or the accelerations (the integrator's error maps q-space errors
+    /// to the links this way, `step::body_error`).
+    pub fn link_velocities(
+        &self,
+        model: &Model,
+        qd: &VecN,
+        omega: &mut [f64; NLINK],
+        com_vel: &mut [V2; NLINK],
+    ) {
+        let RootDofs { tx, ty, tilt } = model.root_dofs;
+        let mut origin_vel = [V2::zeros(); NLINK];
+        for (l, link) in model.links.iter().enumerate() {
+            match link.parent {
+                None => {
+                    omega[l] = qd[tilt];
+                    origin_vel[l] = V2::new(qd[tx], qd[ty]);
+                }
+                Some(p) => {
+                    omega[l] = omega[p] + qd[link.dof];
+                    let ra = rot(self.cs[p], link.joint_in_parent);
+                    let rb = rot(self.cs[l], link.joint_in_child);
+                    origin_vel[l] = origin_vel[p] + omega[p] * perp(ra) - omega[l] * perp(rb);
+                }
+            }
+            let rc = rot(self.cs[l], link.com);
+            com_vel[l] = origin_vel[l] + omega[l] * perp(rc);
+        }
+    }
+
     /// World position of a point fixed in link `l` at `local` [m].
     #[inline]
     pub fn point(&self, l: usize, local: V2) -> V2 {

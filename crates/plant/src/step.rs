@@ -690,6 +690,8 @@ struct Derivs {
     rhs: VecN,
     /// Step the linearly-implicit q̈ was solved for [s].
     h: f64,
+    /// The legs' DOFs for the arrow solve (`Data`'s cached `dynamics::leg_chains`).
+    legs: Option<[[usize; 3]; 2]>,
     muscles: [(f64, f64, f64); MAX_MUSCLES],
 }
 
@@ -705,6 +707,7 @@ impl Derivs {
             damping: d.damping,
             rhs: d.qfrc_bias + d.qfrc_applied,
             h,
+            legs: d.msc.legs,
             muscles,
         }
     }
@@ -714,7 +717,10 @@ impl Derivs {
         if h == self.h || !model.settings.implicit_damping {
             return Some(self.qacc);
         }
-        let q = dynamics::solve(model, self.mass_matrix + h * self.damping, &self.rhs)?;
+        // M_ij + h·D_ij per entry, as `dynamics::solve` of the summed matrix, without
+        // forming it or finding the legs again.
+        let damping = Some((h, &self.damping));
+        let q = dynamics::solve_damped(model, self.legs, &self.mass_matrix, damping, &self.rhs)?;
         q.iter().all(|v| v.is_finite()).then_some(q)
     }
 
@@ -736,14 +742,16 @@ impl Derivs {
 /// Largest per-link error of a step (see [`Integrator::ErrorControl`]): the generalized
 /// position and velocity errors `dq`, `dqd` mapped to each link's COM and angle by the
 /// kinematics at `q` (velocities are linear in q̇, so J·δ is the link's velocity for q̇ = δ).
-fn body_error(model: &Model, q: &VecN, dq: &VecN, dqd: &VecN, w: f64) -> f64 {
-    let (mut kp, mut kv) = (Kinematics::default(), Kinematics::default());
-    kinematics(model, q, dq, &mut kp);
-    kinematics(model, q, dqd, &mut kv);
+/// `kin` is the kinematics at q (the trial state's evaluation): only its pose is read.
+fn body_error(model: &Model, kin: &Kinematics, dq: &VecN, dqd: &VecN, w: f64) -> f64 {
+    let (mut wp, mut vp) = ([0.0; NLINK], [V2::zeros(); NLINK]);
+    let (mut wv, mut vv) = ([0.0; NLINK], [V2::zeros(); NLINK]);
+    kin.link_velocities(model, dq, &mut wp, &mut vp);
+    kin.link_velocities(model, dqd, &mut wv, &mut vv);
     let mut err: f64 = 0.0;
     for l in 0..model.links.len() {
-        let pos = kp.com_vel[l].norm() + w * kp.omega[l].abs();
-        let vel = kv.com_vel[l].norm() + w * kv.omega[l].abs();
+        let pos = vp[l].norm() + w * wp[l].abs();
+        let vel = vv[l].norm() + w * wv[l].abs();
         err = err.max(pos).max(vel);
     }
     if err.is_nan() {
@@ -810,7 +818,7 @@ fn variable_steps(
                 {
                     let dqd = 0.5 * h_try * (data.qacc - qacc0);
                     let dq = 0.5 * h_try * (s1.qd - state.qd);
-                    body_error(model, &s1.q, &dq, &dqd, ctl.angular_weight)
+                    body_error(model, &data.kin, &dq, &dqd, ctl.angular_weight)
                 } else {
                     f64::INFINITY
                 }
