@@ -6,7 +6,7 @@ use std::any::Any;
 use crate::controller::{Controller, DelayUse, Location};
 use crate::excitation::{Contribution, Excitations};
 use crate::par::{check_keys, ParCtx};
-use crate::sensors::{ModelInfo, SensorHistory, Side, Signal};
+use crate::sensors::{ModelInfo, SensorHistory, Side, Signal, Tap, TapMemo};
 use zml::Node;
 
 /// A muscle or DOF name resolved for a side: its index and the name used in parameter names.
@@ -236,9 +236,14 @@ impl MuscleReflex {
 
     /// The reflex output [-] at the newest frame of `h`.
     pub fn output(&self, h: &SensorHistory) -> f64 {
+        self.output_at(h, h.tap(self.delay))
+    }
+
+    /// [`MuscleReflex::output`] with `tap` = `h.tap(self.delay)`.
+    fn output_at(&self, h: &SensorHistory, tap: Tap) -> f64 {
         if let Some(c) = self.condition {
-            let pos = h.delayed(Signal::DofPos(c.dof), self.delay);
-            let vel = h.delayed(Signal::DofVel(c.dof), self.delay);
+            let pos = h.read(tap, Signal::DofPos(c.dof));
+            let vel = h.read(tap, Signal::DofVel(c.dof));
             let violation = if pos > c.pos_max {
                 pos - c.pos_max
             } else if pos < c.pos_min {
@@ -254,8 +259,8 @@ impl MuscleReflex {
         let src = self.source;
         let mut u = self.c0;
         let mut add = |t: &Term, x: f64| u += t.gain * g(x - t.offset, t.allow_neg);
-        let len = h.delayed(Signal::FiberLength(src), self.delay);
-        let vel = h.delayed(Signal::FiberVelocity(src), self.delay);
+        let len = h.read(tap, Signal::FiberLength(src));
+        let vel = h.read(tap, Signal::FiberVelocity(src));
         if self.l.gain != 0.0 {
             add(&self.l, len);
         }
@@ -263,7 +268,7 @@ impl MuscleReflex {
             add(&self.v, vel);
         }
         if self.f.gain != 0.0 {
-            add(&self.f, h.delayed(Signal::Force(src), self.delay));
+            add(&self.f, h.read(tap, Signal::Force(src)));
         }
         if self.s.gain != 0.0 {
             // Spindle: max(0, L + (65/200)·sgn(V)·√|V|).
@@ -271,7 +276,7 @@ impl MuscleReflex {
             add(&self.s, spindle);
         }
         if self.a.gain != 0.0 {
-            add(&self.a, h.delayed(Signal::Activation(src), self.delay));
+            add(&self.a, h.read(tap, Signal::Activation(src)));
         }
         u.clamp(self.out_min, self.out_max)
     }
@@ -379,8 +384,13 @@ impl DofReflex {
 
     /// The reflex output [-] at the newest frame of `h`.
     pub fn output(&self, h: &SensorHistory) -> f64 {
-        let pos = h.delayed(Signal::DofPos(self.source), self.delay);
-        let vel = h.delayed(Signal::DofVel(self.source), self.delay);
+        self.output_at(h, h.tap(self.delay))
+    }
+
+    /// [`DofReflex::output`] with `tap` = `h.tap(self.delay)`.
+    fn output_at(&self, h: &SensorHistory, tap: Tap) -> f64 {
+        let pos = h.read(tap, Signal::DofPos(self.source));
+        let vel = h.read(tap, Signal::DofVel(self.source));
         let clip = |u: f64, allow: bool| if allow { u } else { u.max(0.0) };
         let u = self.c0
             + clip(self.kp * (self.p0 - pos), self.allow_neg_p)
@@ -412,9 +422,14 @@ impl Reflex {
     }
 
     pub fn output(&self, h: &SensorHistory) -> f64 {
+        self.output_at(h, h.tap(self.delay()))
+    }
+
+    /// [`Reflex::output`] with `tap` = `h.tap(self.delay())`.
+    fn output_at(&self, h: &SensorHistory, tap: Tap) -> f64 {
         match self {
-            Reflex::Muscle(r) => r.output(h),
-            Reflex::Dof(r) => r.output(h),
+            Reflex::Muscle(r) => r.output_at(h, tap),
+            Reflex::Dof(r) => r.output_at(h, tap),
         }
     }
 
@@ -509,8 +524,10 @@ impl ReflexController {
 
 impl Controller for ReflexController {
     fn update(&mut self, _t: f64, history: &SensorHistory, out: &mut Excitations) {
+        let mut taps = TapMemo::default();
         for r in &self.reflexes {
-            out.add(Contribution::Reflex, r.target(), r.output(history));
+            let tap = taps.get(history, r.delay());
+            out.add(Contribution::Reflex, r.target(), r.output_at(history, tap));
         }
     }
 

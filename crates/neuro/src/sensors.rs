@@ -307,25 +307,26 @@ impl SensorHistory {
     /// The value of `sig` at `t_last − delay` [s], linearly interpolated
     /// (0 when the history is empty or `sig` is out of range).
     pub fn delayed(&self, sig: Signal, delay: f64) -> f64 {
-        let Some(c) = self.column(sig) else {
-            return 0.0;
-        };
+        self.read(self.tap(delay), sig)
+    }
+
+    /// Where a read `delay` [s] before the newest frame lands: the frame search of
+    /// [`SensorHistory::delayed`], which depends on the frame times only, done once for every
+    /// signal read with that delay. Valid until the next [`SensorHistory::push`].
+    pub(crate) fn tap(&self, delay: f64) -> Tap {
         if self.len == 0 {
-            return 0.0;
+            return Tap::Empty;
         }
-        let at = |k: usize| {
-            // k-th frame back from the newest (0 = newest).
-            let slot = (self.newest + self.capacity - k) % self.capacity;
-            (self.times[slot], self.data[slot * self.width + c])
-        };
-        let (t_new, v_new) = at(0);
+        let t_new = self.times[self.newest];
         let target = t_new - delay;
         if delay <= 0.0 || target >= t_new {
-            return v_new;
+            return Tap::At(self.newest);
         }
-        let (mut t_hi, mut v_hi) = (t_new, v_new);
-        for k in 1..self.len {
-            let (t_lo, v_lo) = at(k);
+        // Frames newest to oldest: slot newest − k (mod capacity).
+        let (mut t_hi, mut hi) = (t_new, self.newest);
+        for _ in 1..self.len {
+            let lo = if hi == 0 { self.capacity - 1 } else { hi - 1 };
+            let t_lo = self.times[lo];
             if t_lo <= target {
                 let span = t_hi - t_lo;
                 let w = if span > 0.0 {
@@ -333,12 +334,63 @@ impl SensorHistory {
                 } else {
                     1.0
                 };
-                return v_lo + w * (v_hi - v_lo);
+                return Tap::Lerp { lo, hi, w };
             }
             t_hi = t_lo;
-            v_hi = v_lo;
+            hi = lo;
         }
-        v_hi
+        Tap::At(hi)
+    }
+
+    /// `sig` at `tap` (of this history, since its last push): v_lo + w·(v_hi − v_lo).
+    pub(crate) fn read(&self, tap: Tap, sig: Signal) -> f64 {
+        let Some(c) = self.column(sig) else {
+            return 0.0;
+        };
+        let v = |slot: usize| self.data[slot * self.width + c];
+        match tap {
+            Tap::Empty => 0.0,
+            Tap::At(slot) => v(slot),
+            Tap::Lerp { lo, hi, w } => {
+                let (v_lo, v_hi) = (v(lo), v(hi));
+                v_lo + w * (v_hi - v_lo)
+            }
+        }
+    }
+}
+
+/// A delayed read's frames in a [`SensorHistory`] ([`SensorHistory::tap`]).
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub(crate) enum Tap {
+    /// No frame yet (reads 0).
+    #[default]
+    Empty,
+    /// One frame's value (the newest for no delay, the oldest past the history).
+    At(usize),
+    /// Between frames `lo` (older) and `hi`, weight `w` [-] on `hi`.
+    Lerp { lo: usize, hi: usize, w: f64 },
+}
+
+/// The taps of one controller update, by delay: reflexes share a few delays (Table I), so
+/// most find theirs here instead of searching the frames again.
+#[derive(Default)]
+pub(crate) struct TapMemo {
+    taps: [(f64, Tap); 8],
+    len: usize,
+}
+
+impl TapMemo {
+    /// `history`'s tap for `delay` (equal delays give equal taps).
+    pub(crate) fn get(&mut self, history: &SensorHistory, delay: f64) -> Tap {
+        if let Some((_, t)) = self.taps[..self.len].iter().find(|(d, _)| *d == delay) {
+            return *t;
+        }
+        let t = history.tap(delay);
+        if self.len < self.taps.len() {
+            self.taps[self.len] = (delay, t);
+            self.len += 1;
+        }
+        t
     }
 }
 
