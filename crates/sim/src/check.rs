@@ -119,6 +119,7 @@ pub fn check_file(path: &Path, overrides: &[Override], model: &Path) -> Result<C
                     dof_vel: &q,
                     limit_torque: &q,
                     muscles: &ms,
+                    wang2012_rate: None,
                 };
                 let mut n = 0;
                 for c in root.children.iter().filter(|c| c.key.ends_with("Measure")) {

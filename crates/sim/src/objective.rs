@@ -477,9 +477,12 @@ impl SimulationObjective {
                 Err(StepFailure::History(e)) => return Err(Error::runtime(e.to_string())),
             }
             let t1 = sim.time();
-            let inp = sim.view();
+            let mut inp = sim.view();
+            // One Wang 2012 rate per step for the summary and the default-constant efforts.
+            let wang = energy.rate(inp.muscles);
+            inp.wang2012_rate = Some(wang);
             let stop = measure.update(&inp);
-            energy.add(t1, inp.muscles);
+            energy.add(t1, wang);
             let d = sim.data();
             let ev = events.update(
                 t1,
@@ -596,27 +599,19 @@ struct WangTotal {
 
 impl WangTotal {
     fn new(m: &MeasureModel) -> Self {
-        let ratios = muscle::FiberRatios::default();
         WangTotal {
-            muscles: m
-                .muscles
-                .iter()
-                .map(|p| {
-                    muscle::Wang2012Muscle::new(
-                        p,
-                        &ratios,
-                        muscle::metabolics::SPECIFIC_TENSION,
-                        muscle::metabolics::MUSCLE_DENSITY,
-                    )
-                })
-                .collect::<std::result::Result<_, _>>()
+            muscles: crate::simulation::wang2012_default_table(&m.muscles)
                 .expect("validated model muscles and SCONE's default constants"),
             total_mass: m.total_mass,
             energy: Statistic::new(measures::Mode::Sum),
         }
     }
-    fn add(&mut self, t: f64, muscles: &[muscle::MuscleOutput]) {
-        let r = muscle::wang2012_model_rate(self.total_mass, &self.muscles, muscles);
+    /// The rate of one step's muscle outputs [W].
+    fn rate(&self, muscles: &[muscle::MuscleOutput]) -> f64 {
+        muscle::wang2012_model_rate(self.total_mass, &self.muscles, muscles)
+    }
+    /// Adds the rate `r` [W] at time `t` [s].
+    fn add(&mut self, t: f64, r: f64) {
         self.energy.add(t, r);
     }
     /// [J/(kg·m)]; 0 without forward progress.

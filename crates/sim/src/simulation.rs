@@ -35,6 +35,11 @@ pub struct StepView<'a> {
     pub limit_torque: &'a [f64],
     /// Per muscle, in model order.
     pub muscles: &'a [muscle::MuscleOutput],
+    /// The whole-model Wang 2012 rate of `muscles` with SCONE's default constants [W]
+    /// ([`wang2012_default_table`]), when the loop has computed it for the step (the summary's
+    /// cost of transport): a default-constant `EffortMeasure` reads it instead of computing
+    /// it again.
+    pub wang2012_rate: Option<f64>,
 }
 
 impl StepView<'_> {
@@ -54,6 +59,7 @@ impl StepView<'_> {
             dof_vel: s.qd.as_slice(),
             limit_torque: d.limit_torque.as_slice(),
             muscles: &d.muscles,
+            wang2012_rate: None,
         }
     }
 
@@ -61,6 +67,25 @@ impl StepView<'_> {
     pub fn leg_load(&self, bw: f64) -> [f64; 2] {
         [0, 1].map(|i| self.grf[i][0].hypot(self.grf[i][1]) / bw)
     }
+}
+
+/// Per muscle, the Wang 2012 constants with SCONE's defaults (σ = 0.25 MPa,
+/// ρ = 1059.7 kg/m³, slow-twitch ratio 0.5): the table of [`StepView::wang2012_rate`].
+pub fn wang2012_default_table(
+    muscles: &[muscle::MuscleParams],
+) -> std::result::Result<Vec<muscle::Wang2012Muscle>, String> {
+    let ratios = muscle::FiberRatios::default();
+    muscles
+        .iter()
+        .map(|p| {
+            muscle::Wang2012Muscle::new(
+                p,
+                &ratios,
+                muscle::metabolics::SPECIFIC_TENSION,
+                muscle::metabolics::MUSCLE_DENSITY,
+            )
+        })
+        .collect()
 }
 
 /// neuro's sensor snapshot from plant state and data; `leg_length` per leg [m].

@@ -64,6 +64,8 @@ pub struct EffortSettings {
     /// Muscle volume weights of the activation measures (`use_muscle_volume_weighting`).
     weights: Option<Vec<f64>>,
     total_mass: f64,
+    /// `wang` is the default-constant table: [`StepView::wang2012_rate`] is this rate.
+    default_wang: bool,
 }
 
 pub(crate) fn parse(node: &Node, rest: &Node, ctx: &ParseCtx) -> zml::Result<EffortSettings> {
@@ -103,6 +105,8 @@ pub(crate) fn parse(node: &Node, rest: &Node, ctx: &ParseCtx) -> zml::Result<Eff
             .map(|m| m.max_isometric_force / sigma * m.optimal_fiber_length)
             .collect()
     });
+    let default_wang =
+        crate::simulation::wang2012_default_table(&model.muscles).is_ok_and(|d| d == wang);
     Ok(EffortSettings {
         ty,
         cost_of_transport: e.use_cost_of_transport.unwrap_or(false),
@@ -111,6 +115,7 @@ pub(crate) fn parse(node: &Node, rest: &Node, ctx: &ParseCtx) -> zml::Result<Eff
         wang,
         weights,
         total_mass: model.total_mass,
+        default_wang,
     })
 }
 
@@ -147,7 +152,11 @@ impl Effort {
         let s = &self.s;
         let n = inp.muscles.len().max(1) as f64;
         let v = match s.ty {
-            EffortType::Wang2012 => muscle::wang2012_model_rate(s.total_mass, &s.wang, inp.muscles),
+            EffortType::Wang2012 => match inp.wang2012_rate {
+                // The same function of the same outputs and constants.
+                Some(r) if s.default_wang => r,
+                _ => muscle::wang2012_model_rate(s.total_mass, &s.wang, inp.muscles),
+            },
             EffortType::TotalForce => inp.muscles.iter().map(|m| m.tendon_force).sum(),
             EffortType::Constant => 1.0,
             EffortType::MuscleActivation

@@ -260,6 +260,7 @@ mod tests {
             dof_vel: &[],
             limit_torque: &[],
             muscles: &[],
+            wang2012_rate: None,
         }
     }
 

@@ -64,6 +64,7 @@ impl Sample {
             dof_vel: &self.qd,
             limit_torque: &self.lim,
             muscles: &self.mus,
+            wang2012_rate: None,
         }
     }
 }
