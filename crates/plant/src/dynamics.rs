@@ -262,8 +262,14 @@ fn arrow_solve(
             None => return false,
         };
         // Columns of B (leg rows, root columns) and their solves.
-        let bc = r.map(|c| [at(p, c), at(q, c), at(t, c)]);
-        let y = bc.map(|col| ldl3_solve(&f, col));
+        // (Written out: `array::map` here compiled to out-of-line closure calls.)
+        let col = |c: usize| [at(p, c), at(q, c), at(t, c)];
+        let bc = [col(r[0]), col(r[1]), col(r[2])];
+        let y = [
+            ldl3_solve(&f, bc[0]),
+            ldl3_solve(&f, bc[1]),
+            ldl3_solve(&f, bc[2]),
+        ];
         let yb = ldl3_solve(&f, [b[p], b[q], b[t]]);
         let dot = |u: &[f64; 3], v: &[f64; 3]| u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
         // S −= BᵀY (lower triangle), b_r −= Bᵀy.
