@@ -95,35 +95,45 @@ pub fn kinematics(model: &Model, q: &VecN, qd: &VecN, k: &mut Kinematics) {
 }
 
 impl Kinematics {
-    /// Link angular velocities and COM velocities for the generalized velocities `qd` at this
-    /// pose: [`kinematics`]'s velocity part, operation for operation, without the pose, the
-    /// sines and cosines or the accelerations (the integrator's error maps q-space errors
-    /// to the links this way, `step::body_error`).
-    pub fn link_velocities(
+    /// Link angular velocities and COM velocities (ω, v) for each of the generalized
+    /// velocities `qd` at this pose: [`kinematics`]'s velocity part, operation for operation,
+    /// without the pose, the sines and cosines or the accelerations, and with each lever arm
+    /// rotated once for all of `qd` (the integrator's error maps q-space errors to the links
+    /// this way, `step::body_error`).
+    pub fn link_velocities<const N: usize>(
         &self,
         model: &Model,
-        qd: &VecN,
-        omega: &mut [f64; NLINK],
-        com_vel: &mut [V2; NLINK],
-    ) {
+        qd: [&VecN; N],
+    ) -> [([f64; NLINK], [V2; NLINK]); N] {
         let RootDofs { tx, ty, tilt } = model.root_dofs;
-        let mut origin_vel = [V2::zeros(); NLINK];
+        let mut out = [([0.0; NLINK], [V2::zeros(); NLINK]); N];
+        let mut origin_vel = [[V2::zeros(); NLINK]; N];
         for (l, link) in model.links.iter().enumerate() {
             match link.parent {
                 None => {
-                    omega[l] = qd[tilt];
-                    origin_vel[l] = V2::new(qd[tx], qd[ty]);
+                    for i in 0..N {
+                        out[i].0[l] = qd[i][tilt];
+                        origin_vel[i][l] = V2::new(qd[i][tx], qd[i][ty]);
+                    }
                 }
                 Some(p) => {
-                    omega[l] = omega[p] + qd[link.dof];
                     let ra = rot(self.cs[p], link.joint_in_parent);
                     let rb = rot(self.cs[l], link.joint_in_child);
-                    origin_vel[l] = origin_vel[p] + omega[p] * perp(ra) - omega[l] * perp(rb);
+                    for i in 0..N {
+                        let omega = &mut out[i].0;
+                        omega[l] = omega[p] + qd[i][link.dof];
+                        let ov = &mut origin_vel[i];
+                        ov[l] = ov[p] + omega[p] * perp(ra) - omega[l] * perp(rb);
+                    }
                 }
             }
             let rc = rot(self.cs[l], link.com);
-            com_vel[l] = origin_vel[l] + omega[l] * perp(rc);
+            for i in 0..N {
+                let (omega, com_vel) = &mut out[i];
+                com_vel[l] = origin_vel[i][l] + omega[l] * perp(rc);
+            }
         }
+        out
     }
 
     /// World position of a point fixed in link `l` at `local` [m].

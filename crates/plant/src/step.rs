@@ -744,10 +744,7 @@ impl Derivs {
 /// kinematics at `q` (velocities are linear in q̇, so J·δ is the link's velocity for q̇ = δ).
 /// `kin` is the kinematics at q (the trial state's evaluation): only its pose is read.
 fn body_error(model: &Model, kin: &Kinematics, dq: &VecN, dqd: &VecN, w: f64) -> f64 {
-    let (mut wp, mut vp) = ([0.0; NLINK], [V2::zeros(); NLINK]);
-    let (mut wv, mut vv) = ([0.0; NLINK], [V2::zeros(); NLINK]);
-    kin.link_velocities(model, dq, &mut wp, &mut vp);
-    kin.link_velocities(model, dqd, &mut wv, &mut vv);
+    let [(wp, vp), (wv, vv)] = kin.link_velocities(model, [dq, dqd]);
     let mut err: f64 = 0.0;
     for l in 0..model.links.len() {
         let pos = vp[l].norm() + w * wp[l].abs();
