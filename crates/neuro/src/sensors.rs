@@ -270,6 +270,7 @@ impl SensorHistory {
     }
 
     /// Column of `sig` in a frame, or None when its index is out of range.
+    #[inline]
     fn column(&self, sig: Signal) -> Option<usize> {
         let m0 = 0;
         let d0 = self.n_muscles * MUSCLE_CH;
