@@ -39,12 +39,16 @@ impl State {
 
     /// True when every used entry is finite.
     pub fn is_finite(&self, model: &Model) -> bool {
-        self.t.is_finite()
-            && self.q.iter().all(|v| v.is_finite())
-            && self.qd.iter().all(|v| v.is_finite())
-            && self.muscles[..model.num_muscles()]
-                .iter()
-                .all(|m| m.activation.is_finite() && m.fiber_length.is_finite())
+        // v·0 is 0 for finite v and NaN otherwise, so the sum is finite iff every entry is:
+        // one branch instead of one per entry.
+        let mut z = self.t * 0.0;
+        for (q, qd) in self.q.as_slice().iter().zip(self.qd.as_slice()) {
+            z += q * 0.0 + qd * 0.0;
+        }
+        for m in &self.muscles[..model.num_muscles()] {
+            z += m.activation * 0.0 + m.fiber_length * 0.0;
+        }
+        z.is_finite()
     }
 }
 
