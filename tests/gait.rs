@@ -91,6 +91,35 @@ fn the_reference_gait_is_at_the_studys_cadence() {
 }
 
 #[test]
+fn tlu_beyond_the_study_walks_1_8_m_s_with_a_human_walk_ratio() {
+    // Issue 13, beyond the study (models/study/beyond/README.md): a TLU at >= 1.8 m/s whose
+    // walk ratio (step length / step frequency) is inside the adults' 0.31-0.384 m·s, and
+    // whose CPG is still the rhythm (the validity rule).
+    let s = replay(
+        "models/study/beyond/tlu-fast.par",
+        "models/study/beyond/tlu-fast.scone",
+    );
+    assert_walks(&s, 20.0);
+    let (v, f, l) = (
+        num(&s, "velocity_mps"),
+        num(&s, "step_frequency_hz"),
+        num(&s, "step_length_m"),
+    );
+    assert!(v >= 1.8, "velocity {v} m/s");
+    assert!(
+        (0.312..=0.384).contains(&(l / f)),
+        "walk ratio {} m·s",
+        l / f
+    );
+    assert_eq!(
+        s["cpg"]["valid"],
+        Value::Bool(true),
+        "{}",
+        s["cpg"]["checks"]
+    );
+}
+
+#[test]
 fn committed_rs2_warm_start_gait_walks_20_s() {
     // SCONE's own Hyfydy solution (models/init/H0918GaitRS2Hfd4.par) falls after 1.8 s in
     // our engine; this is the same scenario re-optimized from it as a warm start.
