@@ -121,7 +121,7 @@ fn perturbed_walks(dir: &Path, scenario: &Path) -> (usize, Vec<f64>) {
 }
 
 #[test]
-#[ignore = "issue 12 open: the published Hyfydy gait falls at 1.81 s in cpg-walk (models/SOURCE.md)"]
+#[ignore = "issue 12 blocked: the published Hyfydy gait falls at 1.79 s in cpg-walk (1.81 s with a fixed 1 ms step; models/SOURCE.md)"]
 fn published_hyfydy_gait_walks_its_full_duration_unchanged() {
     let v = replay(&root().join(PAR), &root().join(SCENARIO));
     let (t, fell) = outcome(&v);
@@ -129,7 +129,7 @@ fn published_hyfydy_gait_walks_its_full_duration_unchanged() {
 }
 
 #[test]
-#[ignore = "issue 12 open: 0 of 30 perturbed replays walk (falls 1.73–1.91 s; models/SOURCE.md)"]
+#[ignore = "issue 12 blocked: 0 of 30 perturbed replays walk (fixed 1 ms: falls 1.73–1.91 s; models/SOURCE.md)"]
 fn published_hyfydy_gait_walks_under_small_perturbations() {
     let dir = tempfile::tempdir().unwrap();
     let (walked, falls) = perturbed_walks(dir.path(), &root().join(SCENARIO));
