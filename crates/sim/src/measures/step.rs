@@ -217,12 +217,6 @@ impl Step {
             })
             .sum()
     }
-
-    /// Number of cycles found so far (both legs).
-    #[cfg(test)]
-    pub fn cycles(&self) -> usize {
-        self.cycles.len()
-    }
 }
 
 #[cfg(test)]
@@ -293,7 +287,7 @@ mod tests {
         )
         .unwrap();
         walk(&mut s, 1.1, 0.7, 1.1, 20.0);
-        assert!(s.cycles() >= 30, "{} cycles", s.cycles());
+        assert!(s.cycles.len() >= 30, "{} cycles", s.cycles.len());
         assert!(s.result().abs() < 1e-9, "{}", s.result());
         // 1.27 s strides (the 1.58 Hz gait) must pay 10 × 0.12 per stride.
         let mut slow = step(
@@ -335,7 +329,7 @@ mod tests {
             v.grf = [[0.0, 0.5], [0.0, 0.5]];
             s.update(&v);
         }
-        assert_eq!(s.cycles(), 0);
+        assert_eq!(s.cycles.len(), 0);
         assert_eq!(s.result(), 0.0);
         // Leg 0: touch at 0.5 (0.6 s stance), a 0.02 s bump at 1.3, touch at 1.5 (stance), 2.5.
         let mut b = step(
@@ -357,7 +351,7 @@ mod tests {
             b.update(&v);
         }
         // Cycles 0.5→1.5 (the bump's cycle folded in) and 1.5→2.5: two, both 1.0 s.
-        assert_eq!(b.cycles(), 2);
+        assert_eq!(b.cycles.len(), 2);
         let c: Vec<f64> = b.cycles.iter().map(|c| c.end - c.begin).collect();
         assert!(c.iter().all(|d| (d - 1.0).abs() < 0.011), "{c:?}");
     }
