@@ -565,6 +565,8 @@ pub fn diagnose(
 ///     min_amplitude_fraction = 0.25  # rhythm neuron: gait / free-run output amplitude [-]
 ///     min_amplitude = 0.001          # rhythm neuron: smallest gait output amplitude [-]
 ///     rhythm_neurons = "RGF RGE"     # optional; default: the half-centre members
+///     periodic_at_switch = 1         # a SwitchController's entrained CPG must have been
+///                                    # periodic when it took over (§3.7.3); default 0
 /// }
 /// ```
 #[derive(Clone, Debug, PartialEq)]
@@ -580,6 +582,10 @@ pub struct ValidityRule {
     pub min_amplitude: f64,
     /// Neuron names without side suffix; None: [`rhythm_neurons`].
     pub rhythm_neurons: Option<Vec<String>>,
+    /// Whether a SwitchController's entrained CPG must have converged on its Poincaré
+    /// section when it took over (§3.7.3: "once stable periodic behavior is achieved";
+    /// `crate::switch::PoincareSection`). No check without a SwitchController.
+    pub periodic_at_switch: bool,
 }
 
 impl Default for ValidityRule {
@@ -591,6 +597,7 @@ impl Default for ValidityRule {
             min_amplitude_fraction: 0.25,
             min_amplitude: 1e-3,
             rhythm_neurons: None,
+            periodic_at_switch: false,
         }
     }
 }
@@ -608,6 +615,7 @@ impl ValidityRule {
                 "min_amplitude_fraction",
                 "min_amplitude",
                 "rhythm_neurons",
+                "periodic_at_switch",
             ],
         )?;
         let d = ValidityRule::default();
@@ -627,6 +635,9 @@ impl ValidityRule {
             rhythm_neurons: node
                 .opt_str("rhythm_neurons")?
                 .map(|s| s.split_whitespace().map(String::from).collect()),
+            periodic_at_switch: node
+                .opt_bool("periodic_at_switch")?
+                .unwrap_or(d.periodic_at_switch),
         })
     }
 }
@@ -640,6 +651,18 @@ pub struct GaitOutcome {
     pub fell: bool,
     /// Mean forward velocity [m/s].
     pub velocity: f64,
+    /// The hand-over of a SwitchController (None without one, or when the CPG never
+    /// took over).
+    pub switch: Option<SwitchOutcome>,
+}
+
+/// When a SwitchController's CPG took over, and whether it was periodic then.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SwitchOutcome {
+    /// Time of the first control step the CPG drove [s].
+    pub time: f64,
+    /// Whether the entrained CPG had converged on its Poincaré section (§3.7.3).
+    pub periodic: bool,
 }
 
 /// One test of the rule.
@@ -695,6 +718,19 @@ pub fn validity(rule: &ValidityRule, gait: &GaitOutcome, diag: &CpgDiagnostics) 
             gait.velocity, rule.min_velocity
         ),
     });
+    if rule.periodic_at_switch {
+        if let Some(sw) = &gait.switch {
+            checks.push(Check {
+                name: "periodic_at_switch".into(),
+                passed: sw.periodic,
+                detail: format!(
+                    "the entrained CPG was {}periodic when it took over at {:.3} s",
+                    if sw.periodic { "" } else { "not " },
+                    sw.time
+                ),
+            });
+        }
+    }
     let p = &diag.periodicity;
     checks.push(Check {
         name: "periodicity".into(),
@@ -766,6 +802,7 @@ mod tests {
         max_duration: 20.0,
         fell: false,
         velocity: 1.1,
+        switch: None,
     };
 
     #[test]
@@ -885,6 +922,35 @@ mod tests {
             };
             let vs = validity(&rule, &slow, &d);
             assert!(!vs.valid && !vs.check("min_velocity").unwrap().passed);
+            // §3.7.3: a CPG that took over before it was periodic fails, when the rule asks.
+            let late = GaitOutcome {
+                switch: Some(SwitchOutcome {
+                    time: 10.0,
+                    periodic: false,
+                }),
+                ..WALKS
+            };
+            let strict = ValidityRule {
+                periodic_at_switch: true,
+                ..rule.clone()
+            };
+            let vl = validity(&strict, &late, &d);
+            let ck = vl.check("periodic_at_switch").unwrap();
+            assert!(!vl.valid && !ck.passed, "{ck:?}");
+            assert!(ck.detail.contains("not periodic") && ck.detail.contains("10.000 s"));
+            assert!(validity(&rule, &late, &d)
+                .check("periodic_at_switch")
+                .is_none());
+            let on_time = GaitOutcome {
+                switch: Some(SwitchOutcome {
+                    time: 6.1,
+                    periodic: true,
+                }),
+                ..WALKS
+            };
+            let vt = validity(&strict, &on_time, &d);
+            assert!(vt.check("periodic_at_switch").unwrap().passed);
+            assert_eq!(vt.valid, validity(&rule, &WALKS, &d).valid);
             let fell = GaitOutcome {
                 fell: true,
                 duration: 7.2,
@@ -962,11 +1028,18 @@ mod tests {
         assert_eq!(r.min_amplitude_fraction, 0.5);
         assert_eq!(r.rhythm_neurons, Some(vec!["RGF".into(), "RGE".into()]));
         assert!(r.full_duration && r.max_periodicity == 0.0);
-        // The study's rule file is the default rule.
+        assert!(!r.periodic_at_switch);
+        // The study's rule file is the default rule, plus the periodic hand-over (§3.7.3).
         let file =
             zml::parse_file(crate::tests::repo().join("models/study/cpg-validity.zml")).unwrap();
         let r = ValidityRule::from_node(file.req("CpgValidity").unwrap()).unwrap();
-        assert_eq!(r, ValidityRule::default());
+        assert_eq!(
+            r,
+            ValidityRule {
+                periodic_at_switch: true,
+                ..ValidityRule::default()
+            }
+        );
         let e = ValidityRule::from_node(&parse("CpgValidity { min_velocit = 1 }").children[0]);
         assert!(e.unwrap_err().to_string().contains("unknown key"));
         let e = ValidityRule::from_node(&parse("CpgValidity {\n min_amplitude = -1 }").children[0]);

@@ -43,7 +43,7 @@ pub use controller::{Controller, DelayUse};
 pub use cpg::{Basis, CpgController, FreeSet, Term};
 pub use diagnostics::{
     diagnose, half_centres, rhythm_neurons, validity, CpgDiagnostics, CpgRecord,
-    DiagnosticsSettings, GaitOutcome, HalfCentre, Validity, ValidityRule,
+    DiagnosticsSettings, GaitOutcome, HalfCentre, SwitchOutcome, Validity, ValidityRule,
 };
 pub use excitation::{Contribution, Excitations};
 pub use gait_state::{gait_transitions, GaitState, GaitStateController, GaitThresholds, LegStatus};

@@ -186,6 +186,10 @@ impl CpgReport {
             max_duration: obj.max_duration(),
             fell: ev.summary.fell,
             velocity: ev.summary.velocity_mps,
+            switch: switch.as_ref().map(|s| neuro::SwitchOutcome {
+                time: s.time_s,
+                periodic: s.periodic_at_switch,
+            }),
         };
         let validity = neuro::validity(rule, &gait, &diagnostics);
         Ok(Some(CpgReport {

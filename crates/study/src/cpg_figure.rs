@@ -329,11 +329,12 @@ mod tests {
             );
             assert!(md.contains(&row), "{row}");
         }
-        // The switch at the committed 5 s: observed not periodic yet (see sim::cpg's test).
+        // The committed scenario switches once periodic (§3.7.3): after ≥ 3 converged strides.
         let sw = &j["switch"];
-        assert_eq!(sw["periodic_at_switch"], false);
+        assert_eq!(sw["periodic_at_switch"], true);
+        assert!(sw["converged_in_a_row"].as_u64().unwrap() >= 3);
         let row = format!(
-            "| {} | no | {} | {} | {} | {} | {} |",
+            "| {} | yes | {} | {} | {} | {} | {} |",
             num(&sw["time_s"]),
             sw["strides_checked"],
             sw["converged_in_a_row"],

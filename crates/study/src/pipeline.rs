@@ -664,7 +664,7 @@ impl<F: FnMut(StudyEvent)> Study<'_, F> {
         let (scn, overrides) = self.scenario(ctrl, of)?;
         let run_dir = self.out.join("runs").join(stem(ctrl, of));
         let results = ResultsDir::new(&run_dir);
-        let (times, objs) = robustness::switch_objectives(&scn, &overrides)?;
+        let plan = robustness::switch_plan(&scn, &overrides)?;
         let best = results.best_par()?;
         let max_c = if self.o.quick {
             QUICK_CANDIDATES
@@ -683,10 +683,8 @@ impl<F: FnMut(StudyEvent)> Study<'_, F> {
         let rule = robustness::validity_rule(&self.o.scenarios)?;
         let mut tried = Vec::new();
         for c in &cands {
-            let mut r = robustness::robustness(&objs, c, &self.pool)?;
-            if let Some(rule) = &rule {
-                r.valid = robustness::replay_of(&scn, &overrides, c, Some(rule))?.valid;
-            }
+            let replay = robustness::replay_of(&scn, &overrides, c, rule.as_ref())?;
+            let r = robustness::robustness(&plan, c, &replay, &self.pool)?;
             (self.on_event)(StudyEvent::Robustness {
                 controller: ctrl,
                 par: c,
@@ -703,6 +701,12 @@ impl<F: FnMut(StudyEvent)> Study<'_, F> {
         let dst = self.out.join(format!("{}.par", stem(ctrl, publish_as)));
         copy(&sel, &dst)?;
         write_scenario(&scn, &overrides, &dst.with_extension("scone"))?;
+        let times = match &plan {
+            robustness::SwitchPlan::Fixed { times, .. } => times.clone(),
+            robustness::SwitchPlan::Periodic { .. } => {
+                tried[i].switch_times_s.clone().unwrap_or_default()
+            }
+        };
         debug_assert_eq!(times.len(), N_SWITCH);
         let choice = robustness::robustness_reason(&tried, i, robust);
         Ok(StageRecord {

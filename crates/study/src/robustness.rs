@@ -1,13 +1,21 @@
-//! Robustness of a two-step solution (§3.7.4): re-simulated with [`N_SWITCH`] switch times
-//! t_i = T·(0.6 + 0.1·i), i = 0…9 (T the scenario's `switch_time`: 3.0 … 7.5 s for T = 5 s),
-//! it is robust when at least [`MIN_ROBUST`] of them walk the whole duration (no fall). The
-//! switch times are scenario overrides of the `SwitchController`'s `switch_time`.
+//! Robustness of a two-step solution (§3.7.4): re-simulated with [`N_SWITCH`] switch times,
+//! it is robust when at least [`MIN_ROBUST`] of them walk the whole duration (no fall).
+//! The switch times depend on the scenario's switch rule ([`SwitchPlan`]):
+//! - `switch = fixed` at T: t_i = T·(0.6 + 0.1·i), i = 0…9 (3.0 … 7.5 s for T = 5 s), the
+//!   same for every candidate, as scenario overrides of `switch_time`;
+//! - `switch = periodic` (§3.7.3, "once stable periodic behavior is achieved"): the
+//!   candidate is first replayed to find its own switch T_p (the first stance onset after
+//!   the entrained CPG converged); then t_i = T_p + i·[`PERIODIC_SPACING`], i = 0…9, as
+//!   overrides `min_switch_time = max_switch_time = t_i` (which switch exactly at t_i). Every
+//!   t_i is after the CPG became periodic, the study's condition, and the 0.5 s spacing (the
+//!   fixed rule's for T = 5 s) puts the hand-over at different phases of the ≈ 1.15 s stride,
+//!   "essentially changing the initial conditions". t_0 is the nominal switch itself.
 
 use crate::state::{Replayed, Robustness};
 use rayon::prelude::*;
 use sim::overrides::Override;
 use sim::results::{read_par, ResultsDir};
-use sim::{Result, Scenario, SimulationObjective};
+use sim::{Frame, Observer, Result, Scenario, SimulationObjective};
 use std::path::{Path, PathBuf};
 use zml::Node;
 
@@ -17,21 +25,27 @@ pub const N_SWITCH: usize = 10;
 pub const MIN_ROBUST: usize = 8;
 /// Earlier-generation `.par` files tried at most (after the best).
 pub const MAX_CANDIDATES: usize = 30;
+/// Spacing of the switch times after a periodic switch [s].
+pub const PERIODIC_SPACING: f64 = 0.5;
 
-/// Switch times of the robustness check [s] for a scenario switch time `t` [s].
+/// Switch times of the robustness check [s] for a scenario switch time `t` [s]
+/// (`switch = fixed`).
 pub fn switch_times(t: f64) -> Vec<f64> {
     (0..N_SWITCH).map(|i| t * (0.6 + 0.1 * i as f64)).collect()
 }
 
-/// The `switch_time` of a SwitchController block [s] (5 when absent).
-fn switch_time_of(ctrl: &Node) -> Result<f64> {
-    if ctrl.key != "SwitchController" {
-        return Err(ctrl
-            .error("the robustness check needs a SwitchController")
-            .into());
-    }
-    match ctrl.get("switch_time") {
-        None => Ok(neuro::switch::DEFAULT_SWITCH_TIME),
+/// Switch times of the robustness check [s] after a candidate's own periodic switch at
+/// `t_p` [s] (`switch = periodic`).
+pub fn periodic_switch_times(t_p: f64) -> Vec<f64> {
+    (0..N_SWITCH)
+        .map(|i| t_p + PERIODIC_SPACING * i as f64)
+        .collect()
+}
+
+/// A number-valued key of a SwitchController block (a constant or a parameter spec's mean).
+fn number_of(ctrl: &Node, key: &str, default: f64) -> Result<f64> {
+    match ctrl.get(key) {
+        None => Ok(default),
         Some(n) => {
             let t = n.text()?;
             match optim::parse_spec(t, optim::AutoStd::default()) {
@@ -43,37 +57,106 @@ fn switch_time_of(ctrl: &Node) -> Result<f64> {
     }
 }
 
-/// One objective per switch time for `scenario` (loaded with `overrides`, then each switch
-/// time as one more override).
-pub fn switch_objectives(
-    scenario: &Path,
-    overrides: &[Override],
-) -> Result<(Vec<f64>, Vec<SimulationObjective>)> {
-    let scn = Scenario::load_with(scenario, overrides)?;
-    let ctrl = &scn.simulation()?.controller;
-    let times = switch_times(switch_time_of(ctrl)?);
-    let path = format!(
-        "{}.{}.{}.switch_time",
-        scn.optimizer_key, "SimulationObjective", ctrl.key
-    );
-    let objs = times
-        .iter()
-        .map(|t| {
-            let mut o = overrides.to_vec();
-            o.push(Override::new(&path, t.to_string()));
-            SimulationObjective::new(Scenario::load_with(scenario, &o)?)
-        })
-        .collect::<Result<Vec<_>>>()?;
-    Ok((times, objs))
+/// How the robustness check varies the switch (module doc).
+pub enum SwitchPlan {
+    /// `switch = fixed`: the same times and objectives for every candidate.
+    Fixed {
+        times: Vec<f64>,
+        objs: Vec<SimulationObjective>,
+    },
+    /// `switch = periodic`: times after each candidate's own switch. `fallback_s` is used
+    /// when the candidate's replay never switched (it fell first): `min_switch_time` [s].
+    Periodic {
+        scenario: PathBuf,
+        overrides: Vec<Override>,
+        /// Override paths of `min_switch_time` and `max_switch_time`.
+        keys: [String; 2],
+        fallback_s: f64,
+    },
 }
 
-/// Re-simulates `par` with each objective of [`switch_objectives`] (on `pool`).
+/// The robustness plan of `scenario` (loaded with `overrides`); an error unless its
+/// controller is a SwitchController.
+pub fn switch_plan(scenario: &Path, overrides: &[Override]) -> Result<SwitchPlan> {
+    let scn = Scenario::load_with(scenario, overrides)?;
+    let ctrl = &scn.simulation()?.controller;
+    if ctrl.key != "SwitchController" {
+        return Err(ctrl
+            .error("the robustness check needs a SwitchController")
+            .into());
+    }
+    let prefix = format!(
+        "{}.{}.{}",
+        scn.optimizer_key, "SimulationObjective", ctrl.key
+    );
+    match ctrl.opt_str("switch")? {
+        Some("periodic") => Ok(SwitchPlan::Periodic {
+            scenario: scenario.to_path_buf(),
+            overrides: overrides.to_vec(),
+            keys: [
+                format!("{prefix}.min_switch_time"),
+                format!("{prefix}.max_switch_time"),
+            ],
+            fallback_s: number_of(
+                ctrl,
+                "min_switch_time",
+                neuro::switch::DEFAULT_MIN_SWITCH_TIME,
+            )?,
+        }),
+        _ => {
+            let times = switch_times(number_of(
+                ctrl,
+                "switch_time",
+                neuro::switch::DEFAULT_SWITCH_TIME,
+            )?);
+            let path = format!("{prefix}.switch_time");
+            let objs = times
+                .iter()
+                .map(|t| {
+                    let mut o = overrides.to_vec();
+                    o.push(Override::new(&path, t.to_string()));
+                    SimulationObjective::new(Scenario::load_with(scenario, &o)?)
+                })
+                .collect::<Result<Vec<_>>>()?;
+            Ok(SwitchPlan::Fixed { times, objs })
+        }
+    }
+}
+
+/// Re-simulates `par` with each switch time of `plan` (on `pool`). `replay` is the
+/// candidate's replay in the scenario itself ([`replay_of`]): its `switched_at_s` is T_p
+/// of a periodic plan; its validity verdict is recorded.
 pub fn robustness(
-    objs: &[SimulationObjective],
+    plan: &SwitchPlan,
     par: &Path,
+    replay: &Replayed,
     pool: &rayon::ThreadPool,
 ) -> Result<Robustness> {
     let pf = read_par(par)?;
+    let own;
+    let (times, objs, switched_at_s) = match plan {
+        SwitchPlan::Fixed { times, objs } => (times.clone(), objs, None),
+        SwitchPlan::Periodic {
+            scenario,
+            overrides,
+            keys,
+            fallback_s,
+        } => {
+            let t_p = replay.switched_at_s.unwrap_or(*fallback_s);
+            let times = periodic_switch_times(t_p);
+            own = times
+                .iter()
+                .map(|t| {
+                    let mut o = overrides.clone();
+                    for k in keys {
+                        o.push(Override::new(k, t.to_string()));
+                    }
+                    SimulationObjective::new(Scenario::load_with(scenario, &o)?)
+                })
+                .collect::<Result<Vec<_>>>()?;
+            (times, &own, replay.switched_at_s)
+        }
+    };
     let walks: Vec<Result<bool>> = pool.install(|| {
         objs.par_iter()
             .map(|o| {
@@ -88,8 +171,23 @@ pub fn robustness(
         par: par.display().to_string(),
         walking: walks.iter().filter(|w| **w).count(),
         walks,
-        valid: None,
+        valid: replay.valid,
+        switch_times_s: matches!(plan, SwitchPlan::Periodic { .. }).then_some(times),
+        switched_at_s,
     })
+}
+
+/// Records when a SwitchController's CPG took over.
+#[derive(Default)]
+struct SwitchedAt(Option<f64>);
+
+impl Observer for SwitchedAt {
+    fn frame(&mut self, f: &Frame) -> Result<()> {
+        if self.0.is_none() {
+            self.0 = neuro::SwitchController::of(f.controller).and_then(|s| s.switched_at());
+        }
+        Ok(())
+    }
 }
 
 /// The study's CPG validity rule: `cpg-validity.zml` in the scenarios folder (issue 18),
@@ -118,13 +216,19 @@ pub fn replay_of(
 ) -> Result<Replayed> {
     let o = SimulationObjective::new(Scenario::load_with(scenario, overrides)?)?;
     let v = read_par(par)?.values_for(&o.space);
+    let mut at = SwitchedAt::default();
     let (e, cpg) = match rule {
-        Some(r) => o.cpg_report(&v, r, None)?,
-        None => (o.evaluate(&v)?, None),
+        Some(r) => o.cpg_report(&v, r, Some(&mut at))?,
+        None => (o.simulate(&v, Some(&mut at))?, None),
     };
     Ok(Replayed {
         fitness: e.fitness,
         summary: e.summary,
+        switched_at_s: at.0,
+        periodic_at_switch: cpg
+            .as_ref()
+            .and_then(|c| c.switch.as_ref())
+            .map(|s| s.periodic_at_switch),
         valid: cpg.as_ref().map(|c| c.validity.valid),
         failed_checks: cpg
             .iter()
@@ -306,11 +410,17 @@ mod tests {
         let t = switch_times(5.0);
         assert_eq!(t.len(), N_SWITCH);
         assert!((t[0] - 3.0).abs() < 1e-12 && (t[9] - 7.5).abs() < 1e-12);
+        // After a periodic switch at 7.8 s: the switch itself, then every 0.5 s.
+        let p = periodic_switch_times(7.8);
+        assert_eq!(p.len(), N_SWITCH);
+        assert!(p[0] == 7.8 && (p[9] - 12.3).abs() < 1e-12);
         let r = |w: usize| Robustness {
             par: String::new(),
             walks: vec![],
             walking: w,
             valid: None,
+            switch_times_s: None,
+            switched_at_s: None,
         };
         assert_eq!(choose(&[r(3), r(9), r(10)]), Some((1, true)));
         assert_eq!(choose(&[r(3), r(7), r(7)]), Some((1, false)));
@@ -339,6 +449,8 @@ mod tests {
             walks: vec![true; 10],
             walking: w,
             valid: ok,
+            switch_times_s: None,
+            switched_at_s: None,
         };
         let tried = [r("/r/0398_40.1.par", 9, Some(true))];
         assert_eq!(

@@ -301,6 +301,8 @@ mod tests {
                 summary: summary(v, false),
                 valid,
                 failed_checks: vec![],
+                switched_at_s: None,
+                periodic_at_switch: None,
             })
             .unwrap()
         };

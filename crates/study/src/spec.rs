@@ -86,12 +86,12 @@ pub const PAPER: [Stage; 6] = [
 ];
 
 /// Quick-mode settings (tests): every stage cut to 2 generations of λ = 4, simulations to
-/// 1.5 s with the switch at 0.5 s, the periodicity run to 6 s, the mimic's reference to 2 s.
+/// 1.5 s with the switch at 0.5 s ([`QUICK_SWITCH_S`]), the periodicity run to 6 s, the
+/// mimic's reference to 2 s.
 pub const QUICK: &[(&str, &str, &str)] = &[
     ("CmaOptimizer", "max_generations", "2"),
     ("CmaOptimizer", "lambda", "4"),
     ("SimulationObjective", "max_duration", "1.5"),
-    ("SwitchController", "switch_time", "0.5"),
     // The feedback-free CPG run must exceed the periodicity transient.
     ("PeriodicityMeasure", "duration", "6"),
     (sim::mimic::KEY, "duration", "2"),
@@ -104,8 +104,38 @@ pub const QUICK_CANDIDATES: usize = 2;
 /// The quick-mode overrides of a scenario tree: each [`QUICK`] setting wherever its block
 /// occurs.
 pub fn quick_overrides(root: &Node) -> Vec<Override> {
-    QUICK
+    let mut o: Vec<Override> = QUICK
         .iter()
         .flat_map(|(block, key, value)| for_every_block(root, block, key, value))
-        .collect()
+        .collect();
+    // The switch at QUICK_SWITCH_S: `switch_time` of a fixed switch; min and max switch
+    // time of a periodic one (equal, they switch at that time).
+    let t = QUICK_SWITCH_S.to_string();
+    for sw in for_every_block(root, "SwitchController", "switch_time", &t) {
+        let block = &sw.path[..sw.path.len() - 1];
+        let periodic = node_at(root, block)
+            .and_then(|n| n.get("switch"))
+            .and_then(|n| n.value.as_deref())
+            == Some("periodic");
+        if periodic {
+            for key in ["min_switch_time", "max_switch_time"] {
+                o.push(Override::new(
+                    &format!("{}.{key}", block.join(".")),
+                    t.clone(),
+                ));
+            }
+        } else {
+            o.push(sw);
+        }
+    }
+    o
+}
+
+/// Switch time of quick mode [s].
+pub const QUICK_SWITCH_S: f64 = 0.5;
+
+/// The block at `path` below `root` (the first of equal-keyed siblings, as overrides).
+fn node_at<'a>(root: &'a Node, path: &[String]) -> Option<&'a Node> {
+    path.iter()
+        .try_fold(root, |n, k| n.children.iter().find(|c| &c.key == k))
 }

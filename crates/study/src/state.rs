@@ -17,6 +17,12 @@ pub struct Replayed {
     /// The rule's failed checks, `name: detail`.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub failed_checks: Vec<String>,
+    /// When a SwitchController's CPG took over [s] (None without one).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub switched_at_s: Option<f64>,
+    /// Whether the entrained CPG was periodic then (§3.7.3; None without a rule).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub periodic_at_switch: Option<bool>,
 }
 
 /// Result of re-simulating one `.par` with every switch time (§3.7.4).
@@ -30,6 +36,13 @@ pub struct Robustness {
     /// The CPG validity rule's verdict at the scenario's own switch time (issue 18).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub valid: Option<bool>,
+    /// This candidate's switch times [s] (`switch = periodic`: after its own switch; for a
+    /// fixed switch the stage's `switch_times_s`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub switch_times_s: Option<Vec<f64>>,
+    /// Its own switch in the scenario [s] (`switch = periodic`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub switched_at_s: Option<f64>,
 }
 
 /// One optimization of a stage: the first attempt or a restart (issue 13).
