@@ -15,12 +15,18 @@ fn root() -> PathBuf {
 
 /// `cpg-walk replay PAR --scenario SCENARIO --json`, with the MCAP in a temporary folder.
 fn replay(par: &str, scenario: &str) -> Value {
+    replay_with(par, scenario, &[])
+}
+
+/// [`replay`] with scenario overrides `key.path=value`.
+fn replay_with(par: &str, scenario: &str, overrides: &[&str]) -> Value {
     let dir = tempfile::tempdir().unwrap();
     let o = Command::cargo_bin("cpg-walk")
         .unwrap()
         .current_dir(root())
         .args(["replay", par, "--scenario", scenario, "--json", "--out"])
         .arg(dir.path().join("replay.mcap"))
+        .args(overrides)
         .output()
         .unwrap();
     assert!(
@@ -245,5 +251,42 @@ fn committed_cpg_solutions_under_the_validity_rule() {
         } else {
             assert_eq!(penalty, 2.0, "{par}: 2 of 12 neurons not periodic");
         }
+    }
+}
+
+/// Issue 18, §3.7.3: the study's scenarios hand over to the CPG "once stable periodic
+/// behavior is achieved" (`switch = periodic`), and the validity rule checks it. The same
+/// committed solution forced to switch at 3 s, before its entrained CPG has converged (the
+/// reflex gait's start-up strides are still in the Poincaré section), fails that check.
+#[test]
+fn the_cpg_takes_over_once_periodic_and_an_early_switch_fails_the_rule() {
+    for (par, scn) in [("tlu-two-step", "tlu-full"), ("ubg-step3", "ubg-step3")] {
+        let (par, scn) = (
+            format!("models/study/{par}.par"),
+            format!("models/study/{scn}.scone"),
+        );
+        let s = replay(&par, &scn);
+        let sw = &s["cpg"]["switch"];
+        assert_eq!(sw["periodic_at_switch"], Value::Bool(true), "{par}: {sw}");
+        let t = num(sw, "time_s");
+        assert!(t > 2.0 && t < 10.0, "{par}: switched at {t} s");
+        assert!(sw["converged_in_a_row"].as_u64().unwrap() >= 3, "{sw}");
+        let check = |s: &Value| {
+            s["cpg"]["checks"]
+                .as_array()
+                .unwrap()
+                .iter()
+                .find(|c| c["name"] == "periodic_at_switch")
+                .unwrap_or_else(|| panic!("no periodic_at_switch check: {}", s["cpg"]))
+                .clone()
+        };
+        assert_eq!(check(&s)["passed"], Value::Bool(true));
+        let key = "CmaOptimizer.SimulationObjective.SwitchController.max_switch_time=3";
+        let early = replay_with(&par, &scn, &[key]);
+        let sw = &early["cpg"]["switch"];
+        assert!((num(sw, "time_s") - 3.0).abs() < 0.01, "{sw}");
+        assert_eq!(sw["periodic_at_switch"], Value::Bool(false), "{par}: {sw}");
+        assert_eq!(check(&early)["passed"], Value::Bool(false));
+        assert_eq!(early["cpg"]["valid"], Value::Bool(false));
     }
 }

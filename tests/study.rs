@@ -241,6 +241,19 @@ fn quick_study_runs_the_pipeline_and_resumes() {
         r["switch_times_s"].as_array().unwrap().len(),
         study::N_SWITCH
     );
+    // `switch = periodic` (§3.7.3): every candidate's switch times start at its own switch
+    // (quick mode: min = max = 0.5 s) and step by 0.5 s (§3.7.4).
+    for c in r["candidates"].as_array().unwrap() {
+        let t_p = c["switched_at_s"].as_f64().unwrap();
+        assert!((t_p - 0.5).abs() < 0.01, "{c}");
+        let times: Vec<f64> = c["switch_times_s"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|t| t.as_f64().unwrap())
+            .collect();
+        assert_eq!(times, study::robustness::periodic_switch_times(t_p), "{c}");
+    }
     let walking = r["walking"].as_u64().unwrap();
     assert!(walking <= study::N_SWITCH as u64);
     assert_eq!(

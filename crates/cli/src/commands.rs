@@ -269,6 +269,27 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         ),
     };
     let r = sim::bench::run(&scenario, par.as_deref(), a.duration)?;
+    let tp = match a.throughput_generations {
+        0 => None,
+        g => Some(sim::bench::optimization_throughput(
+            &scenario,
+            par.as_deref(),
+            g,
+            &a.throughput_threads,
+        )?),
+    };
+    let tp_json = |t: &sim::bench::Throughput| {
+        t.runs
+            .iter()
+            .enumerate()
+            .map(|(i, run)| {
+                let mut v = json!(run);
+                v["name"] = json!("optim/throughput");
+                v["efficiency"] = json!(t.efficiency(i));
+                v
+            })
+            .collect::<Vec<_>>()
+    };
     let (p, o) = (&r.plant, &r.objective);
     if a.json {
         let out = json!({
@@ -314,7 +335,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
                 "name": "optim/ellipsoid10",
                 "evaluations_per_second": r.ellipsoid.evaluations_per_second,
                 "median_evaluations": r.ellipsoid.median_evaluations,
-            }))).collect::<Vec<_>>()
+            }))).chain(tp.iter().flat_map(tp_json)).collect::<Vec<_>>()
         });
         println!("{out}");
         return Ok(());
@@ -355,6 +376,22 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         "optim/ellipsoid10: {:.0} evaluations/s (median {} evaluations to 1e-8)",
         r.ellipsoid.evaluations_per_second, r.ellipsoid.median_evaluations
     );
+    if let Some(t) = &tp {
+        for (i, run) in t.runs.iter().enumerate() {
+            println!(
+                "optim/throughput: {} thread(s), {} generations: {:.1} evaluations/s ({:.1} simulated s per wall s), efficiency {:.0} %; evaluating {:.2} s (ideal {:.2} s, work {:.2} s), serial {:.3} s",
+                run.threads,
+                run.generations,
+                run.evaluations_per_s,
+                run.simulated_s / run.wall_s,
+                100.0 * t.efficiency(i),
+                run.evaluating_s,
+                run.ideal_evaluating_s,
+                run.evaluation_sum_s,
+                run.serial_s
+            );
+        }
+    }
     Ok(())
 }
 

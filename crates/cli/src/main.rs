@@ -226,6 +226,19 @@ pub struct BenchArgs {
     /// committed walking gait models/gh2010-h0918v3.par for the control-loop benchmark).
     #[arg(long, value_name = "FILE")]
     pub scenario: Option<PathBuf>,
+    /// Generations of the scenario's own optimization for `optim/throughput` (0: skip it);
+    /// the bundled scenario starts from its committed gait (`optimize --init`), so that the
+    /// candidates walk as in most of a run's generations.
+    #[arg(long, value_name = "N", default_value_t = 10)]
+    pub throughput_generations: u64,
+    /// Thread counts of `optim/throughput`, the first the baseline of the efficiency.
+    #[arg(
+        long,
+        value_name = "LIST",
+        value_delimiter = ',',
+        default_value = "1,2"
+    )]
+    pub throughput_threads: Vec<usize>,
 }
 
 #[derive(Args, Debug)]

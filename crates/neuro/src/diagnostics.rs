@@ -566,7 +566,7 @@ pub fn diagnose(
 ///     min_amplitude = 0.001          # rhythm neuron: smallest gait output amplitude [-]
 ///     rhythm_neurons = "RGF RGE"     # optional; default: the half-centre members
 ///     periodic_at_switch = 1         # a SwitchController's entrained CPG must have been
-///                                    # periodic when it took over (§3.7.3); default 0
+///                                    # periodic when it took over (§3.7.3); default 1
 /// }
 /// ```
 #[derive(Clone, Debug, PartialEq)]
@@ -597,7 +597,7 @@ impl Default for ValidityRule {
             min_amplitude_fraction: 0.25,
             min_amplitude: 1e-3,
             rhythm_neurons: None,
-            periodic_at_switch: false,
+            periodic_at_switch: true,
         }
     }
 }
@@ -930,15 +930,16 @@ mod tests {
                 }),
                 ..WALKS
             };
-            let strict = ValidityRule {
-                periodic_at_switch: true,
+            let strict = rule.clone();
+            let lax = ValidityRule {
+                periodic_at_switch: false,
                 ..rule.clone()
             };
             let vl = validity(&strict, &late, &d);
             let ck = vl.check("periodic_at_switch").unwrap();
             assert!(!vl.valid && !ck.passed, "{ck:?}");
             assert!(ck.detail.contains("not periodic") && ck.detail.contains("10.000 s"));
-            assert!(validity(&rule, &late, &d)
+            assert!(validity(&lax, &late, &d)
                 .check("periodic_at_switch")
                 .is_none());
             let on_time = GaitOutcome {
@@ -1028,18 +1029,15 @@ mod tests {
         assert_eq!(r.min_amplitude_fraction, 0.5);
         assert_eq!(r.rhythm_neurons, Some(vec!["RGF".into(), "RGE".into()]));
         assert!(r.full_duration && r.max_periodicity == 0.0);
-        assert!(!r.periodic_at_switch);
-        // The study's rule file is the default rule, plus the periodic hand-over (§3.7.3).
+        assert!(r.periodic_at_switch);
+        let r =
+            ValidityRule::from_node(&parse("CpgValidity { periodic_at_switch = 0 }").children[0]);
+        assert!(!r.unwrap().periodic_at_switch);
+        // The study's rule file is the default rule (what `replay --json` applies).
         let file =
             zml::parse_file(crate::tests::repo().join("models/study/cpg-validity.zml")).unwrap();
         let r = ValidityRule::from_node(file.req("CpgValidity").unwrap()).unwrap();
-        assert_eq!(
-            r,
-            ValidityRule {
-                periodic_at_switch: true,
-                ..ValidityRule::default()
-            }
-        );
+        assert_eq!(r, ValidityRule::default());
         let e = ValidityRule::from_node(&parse("CpgValidity { min_velocit = 1 }").children[0]);
         assert!(e.unwrap_err().to_string().contains("unknown key"));
         let e = ValidityRule::from_node(&parse("CpgValidity {\n min_amplitude = -1 }").children[0]);

@@ -30,7 +30,11 @@
 //! below `convergence_tolerance` × its range over the stride (floored at 1e-3) and the
 //! stride period changed by less than `convergence_tolerance`. The CPG takes over at the
 //! control step after the onset that completes `converged_strides` converged strides in a
-//! row, not before `min_switch_time`; at `max_switch_time` it takes over regardless.
+//! row, not before `min_switch_time`. At `max_switch_time` without convergence it takes
+//! over regardless (`if_not_periodic = switch`), or the simulation ends there as a fall
+//! (`if_not_periodic = fall`, [`SwitchController::gave_up`]): the study's condition is not
+//! met, and a candidate must not gain a later hand-over (fewer CPG-driven seconds to fall
+//! in, more of the reference reflex gait in the cost) by never converging.
 //! ```text
 //! SwitchController {
 //!     switch = periodic            # fixed (default: at switch_time) | periodic
@@ -38,6 +42,7 @@
 //!     max_switch_time = 10         # [s] latest switch; default 10
 //!     converged_strides = 3        # consecutive converged strides; default 3
 //!     convergence_tolerance = 0.04 # [-] default 0.04 (the periodicity tolerance, §3.7.1)
+//!     if_not_periodic = switch     # at max_switch_time: switch (default) | fall
 //!     …
 //! }
 //! ```
@@ -78,6 +83,8 @@ pub enum SwitchRule {
         strides: usize,
         /// Relative change allowed per stride [-].
         tolerance: f64,
+        /// At `max_time` without convergence: end the simulation as a fall (else switch).
+        fall_if_not_periodic: bool,
     },
 }
 
@@ -227,11 +234,13 @@ pub struct SwitchController {
     /// Where the inactive child writes.
     scratch: Excitations,
     cpg_active: bool,
+    /// `if_not_periodic = fall` reached `max_switch_time` unconverged.
+    gave_up: bool,
     n_reflex_channels: usize,
     n_cpg_channels: usize,
 }
 
-const OWN_KEYS: [&str; 10] = [
+const OWN_KEYS: [&str; 11] = [
     "name",
     "switch_time",
     "switch",
@@ -239,6 +248,7 @@ const OWN_KEYS: [&str; 10] = [
     "max_switch_time",
     "converged_strides",
     "convergence_tolerance",
+    "if_not_periodic",
     "auto_std_factor",
     "auto_std_offset",
     "auto_std_minimum",
@@ -305,6 +315,7 @@ impl SwitchController {
             "max_switch_time",
             "converged_strides",
             "convergence_tolerance",
+            "if_not_periodic",
         ];
         let rule = match node.opt_str("switch")? {
             None | Some("fixed") => {
@@ -351,11 +362,21 @@ impl SwitchController {
                 if !(tolerance.is_finite() && tolerance > 0.0) {
                     return Err(node.req("convergence_tolerance")?.error("must be > 0"));
                 }
+                let fall_if_not_periodic = match node.opt_str("if_not_periodic")? {
+                    None | Some("switch") => false,
+                    Some("fall") => true,
+                    Some(other) => {
+                        return Err(node
+                            .req("if_not_periodic")?
+                            .error(format!("`{other}`: expected switch or fall")))
+                    }
+                };
                 SwitchRule::Periodic {
                     min_time,
                     max_time,
                     strides,
                     tolerance,
+                    fall_if_not_periodic,
                 }
             }
             Some(other) => {
@@ -375,6 +396,7 @@ impl SwitchController {
             switch_time,
             scratch: Excitations::new(info.muscle_names.len()),
             cpg_active: false,
+            gave_up: false,
         })
     }
 
@@ -404,6 +426,12 @@ impl SwitchController {
         self.switch_time = t;
         self.rule = SwitchRule::Fixed;
         Ok(())
+    }
+
+    /// Whether `if_not_periodic = fall` reached `max_switch_time` without convergence: the
+    /// simulation must end as a fall (the reflex controller still drove this step).
+    pub fn gave_up(&self) -> bool {
+        self.gave_up
     }
 
     /// Whether the CPG drove the muscles in the last update.
@@ -458,8 +486,16 @@ impl Controller for SwitchController {
     fn update(&mut self, t: f64, history: &SensorHistory, out: &mut Excitations) {
         self.cpg_active = match self.rule {
             SwitchRule::Fixed => t >= self.switch_time,
-            SwitchRule::Periodic { max_time, .. } => {
-                self.cpg_active || self.convergence.pending || t >= max_time
+            SwitchRule::Periodic {
+                max_time,
+                fall_if_not_periodic,
+                ..
+            } => {
+                let converged = self.cpg_active || self.convergence.pending;
+                if !converged && t >= max_time && fall_if_not_periodic {
+                    self.gave_up = true;
+                }
+                converged || (t >= max_time && !fall_if_not_periodic)
             }
         };
         if self.cpg_active && self.switched_at.is_none() {
@@ -527,6 +563,7 @@ impl Controller for SwitchController {
         self.reflex.reset();
         self.cpg.reset();
         self.cpg_active = false;
+        self.gave_up = false;
         self.switched_at = None;
         self.convergence.reset();
     }
@@ -822,6 +859,39 @@ mod tests {
         .unwrap();
         let (at, _) = run_until_switch(&mut sw, 8.0);
         assert!((at.unwrap() - 6.0).abs() < 1e-9, "{at:?}");
+        assert!(!SwitchController::of(sw.as_ref()).unwrap().gave_up());
+        // `if_not_periodic = fall`: no hand-over; the controller gives up at 6 s and the
+        // reflex controller keeps the muscles (the simulation ends there as a fall).
+        let mut fall = build_controller(
+            &periodic_block(
+                "convergence_tolerance = 1e-12 max_switch_time = 6 if_not_periodic = fall",
+            ),
+            &info,
+            &mut optim::SearchPoint::new(),
+        )
+        .unwrap();
+        let (at_fall, _) = run_until_switch(&mut fall, 8.0);
+        let f = SwitchController::of(fall.as_ref()).unwrap();
+        assert_eq!(at_fall, None);
+        assert!(f.gave_up() && !f.cpg_active());
+        fall.reset();
+        assert!(!SwitchController::of(fall.as_ref()).unwrap().gave_up());
+        // A CPG that converges is handed over as with `switch`.
+        let mut ok = build_controller(
+            &periodic_block("min_switch_time = 2 if_not_periodic = fall"),
+            &info,
+            &mut optim::SearchPoint::new(),
+        )
+        .unwrap();
+        let mut plain = build_controller(
+            &periodic_block("min_switch_time = 2"),
+            &info,
+            &mut optim::SearchPoint::new(),
+        )
+        .unwrap();
+        let (a, _) = run_until_switch(&mut ok, 12.0);
+        let (b, _) = run_until_switch(&mut plain, 12.0);
+        assert!(a.is_some() && a == b, "{a:?} {b:?}");
         // set_switch_time (§3.7.4) makes it fixed.
         let s = SwitchController::of_mut(sw.as_mut()).unwrap();
         s.set_switch_time(1.0).unwrap();
@@ -852,6 +922,8 @@ mod tests {
         assert!(err("convergence_tolerance = 0", false).contains("> 0"));
         assert!(err("min_switch_time = -1", false).contains("≥ 0"));
         assert!(err("max_switch_time = 6", true).contains("`switch = periodic` only"));
+        assert!(err("if_not_periodic = fall", true).contains("`switch = periodic` only"));
+        assert!(err("if_not_periodic = stop", false).contains("switch or fall"));
         let node = parse(
             "SwitchController { switch = sometimes << controllers/ControllerGH2010M18.scone >> \
              CpgController { network = networks/ubg.zml } }",

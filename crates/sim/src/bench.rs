@@ -7,6 +7,11 @@
 //! - `optim/update`: ask + tell cost of a CMA generation ([`optim::bench::update_cost`]) at
 //!   the scenario's size and at the study's largest (TLU, n = 105), λ = 10.
 //! - `optim/ellipsoid10`: evaluations per second of a whole 10-D ellipsoid run.
+//! - `optim/throughput` ([`optimization_throughput`], issue 15): evaluations per second of
+//!   the scenario's own optimization (its `init`, seed and λ), the same generations on 1 and
+//!   on 2 threads, with the parallel efficiency and where it goes: the serial CMA-ES
+//!   update, and load imbalance (a generation waits for its longest evaluation: an early
+//!   fall is short, a walker long).
 
 use crate::error::{Error, Result};
 use crate::objective::SimulationObjective;
@@ -114,4 +119,163 @@ pub fn run(scenario: &Path, par: Option<&Path>, seconds: f64) -> Result<BenchRep
         cma_update,
         ellipsoid,
     })
+}
+
+/// One thread count of [`optimization_throughput`].
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct ThroughputRun {
+    pub threads: usize,
+    pub generations: u64,
+    pub evaluations: u64,
+    /// Wall time of the whole run [s].
+    pub wall_s: f64,
+    pub evaluations_per_s: f64,
+    /// Sum of the evaluations' own wall times [s] (the work).
+    pub evaluation_sum_s: f64,
+    /// Wall time spent evaluating populations [s].
+    pub evaluating_s: f64,
+    /// Σ over generations of the shortest possible evaluating time on `threads`,
+    /// max(Σ evaluations / threads, longest evaluation) [s].
+    pub ideal_evaluating_s: f64,
+    /// Wall time outside the evaluations: sampling and the CMA-ES update [s].
+    pub serial_s: f64,
+    /// Simulated seconds over all evaluations [s].
+    pub simulated_s: f64,
+    /// The best fitness at the end (the same bits for every thread count).
+    pub best_fitness: f64,
+}
+
+/// [`optimization_throughput`]'s result: one run per thread count, the first the baseline.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct Throughput {
+    pub runs: Vec<ThroughputRun>,
+}
+
+impl Throughput {
+    /// Parallel efficiency of run `i` against the first: (evaluations/s ratio) / (thread
+    /// ratio) [-].
+    pub fn efficiency(&self, i: usize) -> f64 {
+        let (a, b) = (&self.runs[0], &self.runs[i]);
+        (b.evaluations_per_s / a.evaluations_per_s) / (b.threads as f64 / a.threads as f64)
+    }
+}
+
+/// Runs `generations` generations of the scenario's own optimization (its `init` blocks or
+/// the `.par` `init`, seed and λ, as `cpg-walk optimize [--init PAR]` starts it, without
+/// writing files) once per entry of
+/// `threads`, timing each evaluation. Every run gives the same bits (checked: an error if
+/// the best fitness differs).
+pub fn optimization_throughput(
+    scenario: &Path,
+    init: Option<&Path>,
+    generations: u64,
+    threads: &[usize],
+) -> Result<Throughput> {
+    if generations == 0 || threads.is_empty() || threads.contains(&0) {
+        return Err(Error::input(
+            "throughput: at least one generation and thread counts ≥ 1",
+        ));
+    }
+    let (scn, obj) = crate::objective::load(scenario, &[])?;
+    let mut infos = obj.space().to_vec();
+    // As `cpg-walk optimize --init PAR`: one `.par` instead of the scenario's `init` blocks.
+    let inits = match init {
+        Some(p) => vec![crate::scenario::ParImport {
+            init: optim::ParInit::default(),
+            file: p.to_path_buf(),
+            at: None,
+        }],
+        None => scn.optimizer.inits.clone(),
+    };
+    crate::objective::apply_inits(&mut infos, &inits)?;
+    let settings = crate::run::cma_settings(&scn, scn.optimizer.seed);
+    let mut runs = Vec::new();
+    for &n in threads {
+        crate::run::validate_threads(n)?;
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(n)
+            .build()
+            .map_err(|e| Error::runtime(format!("thread pool: {e}")))?;
+        let mut cma = optim::Cma::new(&infos, settings.clone()).map_err(Error::Optimizer)?;
+        let (mut evaluating, mut ideal, mut sum, mut sim_s) = (0.0, 0.0, 0.0, 0.0);
+        let mut evaluations = 0u64;
+        let start = Instant::now();
+        for _ in 0..generations {
+            let pop = cma.ask();
+            let t0 = Instant::now();
+            let results: Vec<(f64, f64, f64)> = pool.install(|| {
+                use rayon::prelude::*;
+                pop.par_iter()
+                    .map(|c| {
+                        let t = Instant::now();
+                        let (f, s) = match obj.fitness_and_gait(&c.evaluated) {
+                            Ok((f, g)) => (f, g.map_or(0.0, |g| g.duration_s)),
+                            Err(_) => (f64::NAN, 0.0),
+                        };
+                        (f, s, t.elapsed().as_secs_f64())
+                    })
+                    .collect()
+            });
+            evaluating += t0.elapsed().as_secs_f64();
+            let (gen_sum, longest) = results
+                .iter()
+                .fold((0.0, 0.0f64), |(a, m), r| (a + r.2, m.max(r.2)));
+            sum += gen_sum;
+            ideal += (gen_sum / n as f64).max(longest);
+            sim_s += results.iter().map(|r| r.1).sum::<f64>();
+            evaluations += results.len() as u64;
+            let fit: Vec<f64> = results.iter().map(|r| r.0).collect();
+            cma.tell(&fit).map_err(Error::Optimizer)?;
+        }
+        let wall = start.elapsed().as_secs_f64();
+        let best = cma.best().map_or(f64::NAN, |b| b.fitness);
+        if let Some(first) = runs.first().map(|r: &ThroughputRun| r.best_fitness) {
+            if first.to_bits() != best.to_bits() {
+                return Err(Error::runtime(format!(
+                    "throughput: {n} threads ended at best {best}, {} threads at {first}",
+                    threads[0]
+                )));
+            }
+        }
+        runs.push(ThroughputRun {
+            threads: n,
+            generations,
+            evaluations,
+            wall_s: wall,
+            evaluations_per_s: evaluations as f64 / wall,
+            evaluation_sum_s: sum,
+            evaluating_s: evaluating,
+            ideal_evaluating_s: ideal,
+            serial_s: wall - evaluating,
+            simulated_s: sim_s,
+            best_fitness: best,
+        });
+    }
+    Ok(Throughput { runs })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn throughput_runs_the_same_generations_on_every_thread_count() {
+        let p = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/data/tiny-gh2010.scone");
+        let t = optimization_throughput(&p, None, 2, &[1, 2]).unwrap();
+        assert_eq!(t.runs.len(), 2);
+        for r in &t.runs {
+            assert!(r.evaluations >= 8 && r.evaluations % 2 == 0, "{r:?}");
+            assert_eq!(r.evaluations, t.runs[0].evaluations);
+            assert!(r.simulated_s > 0.0 && r.evaluation_sum_s > 0.0);
+            // The ideal never exceeds the time actually spent evaluating.
+            assert!(r.ideal_evaluating_s <= r.evaluating_s + 1e-9, "{r:?}");
+        }
+        assert_eq!(
+            t.runs[0].best_fitness.to_bits(),
+            t.runs[1].best_fitness.to_bits()
+        );
+        assert_eq!(t.efficiency(0), 1.0);
+        assert!(optimization_throughput(&p, None, 0, &[1]).is_err());
+        assert!(optimization_throughput(&p, None, 1, &[0]).is_err());
+    }
 }

@@ -467,6 +467,12 @@ impl SimulationObjective {
         let mut error = None;
         loop {
             sim.control();
+            // §3.7.3: a CPG that never became periodic on the reflex gait is not handed the
+            // muscles (`SwitchController { if_not_periodic = fall }`): a fall at that time.
+            if neuro::SwitchController::of(sim.controller()).is_some_and(|s| s.gave_up()) {
+                fell = true;
+                break;
+            }
             match sim.advance() {
                 Ok(()) => {}
                 Err(StepFailure::Unstable(e)) => {

@@ -43,6 +43,30 @@ pub struct RunSettings {
     pub start_over: bool,
 }
 
+/// The CMA-ES settings of a run of `scn` with `seed`: the scenario's λ and stop criteria,
+/// SCONE's CMA (no negative weights, samples rounded to 8 digits, §4.2). The generation
+/// limit is left to the caller, so that a resume may extend a run.
+pub(crate) fn cma_settings(scn: &Scenario, seed: u64) -> CmaSettings {
+    let o = &scn.optimizer;
+    let mut stop = StopSettings::scone();
+    stop.max_generations = None;
+    stop.min_progress = Some(o.min_progress);
+    stop.min_progress_samples = o.min_progress_samples;
+    if let Some(e) = o.flat_fitness_epsilon {
+        stop.flat_fitness_epsilon = Some(e);
+    }
+    stop.target_fitness = o.target_fitness;
+    stop.max_failures = o.max_failures;
+    CmaSettings {
+        lambda: o.lambda,
+        seed,
+        active: false,
+        round_digits: Some(8),
+        stop,
+        ..CmaSettings::default()
+    }
+}
+
 /// Most evaluation threads per core [`validate_threads`] accepts.
 pub const MAX_THREADS_PER_CORE: usize = 4;
 
@@ -235,25 +259,7 @@ impl OptimizationRun {
         };
         warnings.extend(objective::apply_inits(&mut infos, &inits)?);
         let config_digest = dir.write_config(&scn)?;
-        let o = &scn.optimizer;
-        let mut stop = StopSettings::scone();
-        stop.max_generations = None; // enforced here, so that a resume may extend a run
-        stop.min_progress = Some(o.min_progress);
-        stop.min_progress_samples = o.min_progress_samples;
-        if let Some(e) = o.flat_fitness_epsilon {
-            stop.flat_fitness_epsilon = Some(e);
-        }
-        stop.target_fitness = o.target_fitness;
-        stop.max_failures = o.max_failures;
-        let cma_settings = CmaSettings {
-            lambda: o.lambda,
-            seed,
-            active: false, // SCONE's CMA has no negative weights (§4.2)
-            round_digits: Some(8),
-            stop,
-            ..CmaSettings::default()
-        };
-        let cma = Cma::new(&infos, cma_settings)
+        let cma = Cma::new(&infos, cma_settings(&scn, seed))
             .map_err(|e| Error::input_in(&scn.path, e.to_string()))?;
         let info = RunInfo {
             max_generations: Some(max_generations),

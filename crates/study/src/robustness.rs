@@ -6,7 +6,8 @@
 //! - `switch = periodic` (§3.7.3, "once stable periodic behavior is achieved"): the
 //!   candidate is first replayed to find its own switch T_p (the first stance onset after
 //!   the entrained CPG converged); then t_i = T_p + i·[`PERIODIC_SPACING`], i = 0…9, as
-//!   overrides `min_switch_time = max_switch_time = t_i` (which switch exactly at t_i). Every
+//!   overrides `min_switch_time = max_switch_time = t_i` and `if_not_periodic = switch`
+//!   (which switch exactly at t_i). Every
 //!   t_i is after the CPG became periodic, the study's condition, and the 0.5 s spacing (the
 //!   fixed rule's for T = 5 s) puts the hand-over at different phases of the ≈ 1.15 s stride,
 //!   "essentially changing the initial conditions". t_0 is the nominal switch itself.
@@ -69,8 +70,8 @@ pub enum SwitchPlan {
     Periodic {
         scenario: PathBuf,
         overrides: Vec<Override>,
-        /// Override paths of `min_switch_time` and `max_switch_time`.
-        keys: [String; 2],
+        /// Override paths of `min_switch_time`, `max_switch_time` and `if_not_periodic`.
+        keys: [String; 3],
         fallback_s: f64,
     },
 }
@@ -96,6 +97,7 @@ pub fn switch_plan(scenario: &Path, overrides: &[Override]) -> Result<SwitchPlan
             keys: [
                 format!("{prefix}.min_switch_time"),
                 format!("{prefix}.max_switch_time"),
+                format!("{prefix}.if_not_periodic"),
             ],
             fallback_s: number_of(
                 ctrl,
@@ -148,9 +150,9 @@ pub fn robustness(
                 .iter()
                 .map(|t| {
                     let mut o = overrides.clone();
-                    for k in keys {
-                        o.push(Override::new(k, t.to_string()));
-                    }
+                    o.push(Override::new(&keys[0], t.to_string()));
+                    o.push(Override::new(&keys[1], t.to_string()));
+                    o.push(Override::new(&keys[2], "switch"));
                     SimulationObjective::new(Scenario::load_with(scenario, &o)?)
                 })
                 .collect::<Result<Vec<_>>>()?;
@@ -360,7 +362,11 @@ pub fn robustness_reason(tried: &[Robustness], i: usize, robust: bool) -> String
             "{head}; {} is the newest with ≥ {MIN_ROBUST}/{}{} ({}/{})",
             label(c),
             n(c),
-            if c.valid.is_some() { " and valid" } else { "" },
+            match c.valid {
+                Some(true) => " and valid",
+                Some(false) => " (none tried is valid)",
+                None => "",
+            },
             c.walking,
             n(c)
         )

@@ -109,7 +109,7 @@ pub fn quick_overrides(root: &Node) -> Vec<Override> {
         .flat_map(|(block, key, value)| for_every_block(root, block, key, value))
         .collect();
     // The switch at QUICK_SWITCH_S: `switch_time` of a fixed switch; min and max switch
-    // time of a periodic one (equal, they switch at that time).
+    // time of a periodic one (equal, with `if_not_periodic = switch`: they switch then).
     let t = QUICK_SWITCH_S.to_string();
     for sw in for_every_block(root, "SwitchController", "switch_time", &t) {
         let block = &sw.path[..sw.path.len() - 1];
@@ -118,12 +118,10 @@ pub fn quick_overrides(root: &Node) -> Vec<Override> {
             .and_then(|n| n.value.as_deref())
             == Some("periodic");
         if periodic {
-            for key in ["min_switch_time", "max_switch_time"] {
-                o.push(Override::new(
-                    &format!("{}.{key}", block.join(".")),
-                    t.clone(),
-                ));
-            }
+            let at = |key: &str| format!("{}.{key}", block.join("."));
+            o.push(Override::new(&at("min_switch_time"), t.clone()));
+            o.push(Override::new(&at("max_switch_time"), t.clone()));
+            o.push(Override::new(&at("if_not_periodic"), "switch"));
         } else {
             o.push(sw);
         }
