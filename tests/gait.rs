@@ -257,7 +257,8 @@ fn committed_cpg_solutions_under_the_validity_rule() {
 /// Issue 18, §3.7.3: the study's scenarios hand over to the CPG "once stable periodic
 /// behavior is achieved" (`switch = periodic`), and the validity rule checks it. The same
 /// committed solution forced to switch at 3 s, before its entrained CPG has converged (the
-/// reflex gait's start-up strides are still in the Poincaré section), fails that check.
+/// reflex gait's start-up strides are still in the Poincaré section), fails that check; one
+/// that never converges is a fall at `max_switch_time`.
 #[test]
 fn the_cpg_takes_over_once_periodic_and_an_early_switch_fails_the_rule() {
     for (par, scn) in [("tlu-two-step", "tlu-full"), ("ubg-step3", "ubg-step3")] {
@@ -288,5 +289,12 @@ fn the_cpg_takes_over_once_periodic_and_an_early_switch_fails_the_rule() {
         assert_eq!(sw["periodic_at_switch"], Value::Bool(false), "{par}: {sw}");
         assert_eq!(check(&early)["passed"], Value::Bool(false));
         assert_eq!(early["cpg"]["valid"], Value::Bool(false));
+        // A CPG that never converges (a tolerance nothing meets) is not handed the muscles
+        // (`if_not_periodic = fall`): the run ends as a fall at max_switch_time.
+        let key = "CmaOptimizer.SimulationObjective.SwitchController.convergence_tolerance=1e-12";
+        let never = replay_with(&par, &scn, &[key]);
+        assert_eq!(never["fell"], Value::Bool(true), "{par}: {never}");
+        assert!((num(&never, "duration_s") - 10.0).abs() < 0.01, "{never}");
+        assert!(num(&never, "fitness") > num(&s, "fitness") + 10.0);
     }
 }

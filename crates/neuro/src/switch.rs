@@ -236,6 +236,9 @@ pub struct SwitchController {
     cpg_active: bool,
     /// `if_not_periodic = fall` reached `max_switch_time` unconverged.
     gave_up: bool,
+    /// `switch = periodic`: whether the hand-over came after convergence (true) or at
+    /// `max_switch_time` without it (false); None before the switch and for a fixed switch.
+    handover_periodic: Option<bool>,
     n_reflex_channels: usize,
     n_cpg_channels: usize,
 }
@@ -397,6 +400,7 @@ impl SwitchController {
             scratch: Excitations::new(info.muscle_names.len()),
             cpg_active: false,
             gave_up: false,
+            handover_periodic: None,
         })
     }
 
@@ -432,6 +436,13 @@ impl SwitchController {
     /// simulation must end as a fall (the reflex controller still drove this step).
     pub fn gave_up(&self) -> bool {
         self.gave_up
+    }
+
+    /// `switch = periodic`: Some(true) once the CPG took over after converging, Some(false)
+    /// when it took over (or was refused, `if_not_periodic = fall`) at `max_switch_time`
+    /// without converging; None before that and for a fixed switch (`SwitchMeasure`).
+    pub fn handover_periodic(&self) -> Option<bool> {
+        self.handover_periodic
     }
 
     /// Whether the CPG drove the muscles in the last update.
@@ -494,8 +505,13 @@ impl Controller for SwitchController {
                 let converged = self.cpg_active || self.convergence.pending;
                 if !converged && t >= max_time && fall_if_not_periodic {
                     self.gave_up = true;
+                    self.handover_periodic = Some(false);
                 }
-                converged || (t >= max_time && !fall_if_not_periodic)
+                let active = converged || (t >= max_time && !fall_if_not_periodic);
+                if active && !self.cpg_active {
+                    self.handover_periodic = Some(converged);
+                }
+                active
             }
         };
         if self.cpg_active && self.switched_at.is_none() {
@@ -564,6 +580,7 @@ impl Controller for SwitchController {
         self.cpg.reset();
         self.cpg_active = false;
         self.gave_up = false;
+        self.handover_periodic = None;
         self.switched_at = None;
         self.convergence.reset();
     }
@@ -859,7 +876,9 @@ mod tests {
         .unwrap();
         let (at, _) = run_until_switch(&mut sw, 8.0);
         assert!((at.unwrap() - 6.0).abs() < 1e-9, "{at:?}");
-        assert!(!SwitchController::of(sw.as_ref()).unwrap().gave_up());
+        let s = SwitchController::of(sw.as_ref()).unwrap();
+        assert!(!s.gave_up());
+        assert_eq!(s.handover_periodic(), Some(false));
         // `if_not_periodic = fall`: no hand-over; the controller gives up at 6 s and the
         // reflex controller keeps the muscles (the simulation ends there as a fall).
         let mut fall = build_controller(
@@ -874,6 +893,7 @@ mod tests {
         let f = SwitchController::of(fall.as_ref()).unwrap();
         assert_eq!(at_fall, None);
         assert!(f.gave_up() && !f.cpg_active());
+        assert_eq!(f.handover_periodic(), Some(false));
         fall.reset();
         assert!(!SwitchController::of(fall.as_ref()).unwrap().gave_up());
         // A CPG that converges is handed over as with `switch`.
@@ -892,6 +912,12 @@ mod tests {
         let (a, _) = run_until_switch(&mut ok, 12.0);
         let (b, _) = run_until_switch(&mut plain, 12.0);
         assert!(a.is_some() && a == b, "{a:?} {b:?}");
+        assert_eq!(
+            SwitchController::of(ok.as_ref())
+                .unwrap()
+                .handover_periodic(),
+            Some(true)
+        );
         // set_switch_time (§3.7.4) makes it fixed.
         let s = SwitchController::of_mut(sw.as_mut()).unwrap();
         s.set_switch_time(1.0).unwrap();

@@ -127,6 +127,7 @@ pub fn check_file(path: &Path, overrides: &[Override], model: &Path) -> Result<C
                     let m = spec.instantiate(&mm, &inp, None)?;
                     n += m
                         .terms(&EndInfo {
+                            periodic_switch: None,
                             t_end: 0.0,
                             fell: false,
                         })

@@ -516,7 +516,13 @@ impl SimulationObjective {
             }
         }
         let t_end = sim.time();
-        let end = EndInfo { t_end, fell };
+        let periodic_switch =
+            neuro::SwitchController::of(sim.controller()).and_then(|s| s.handover_periodic());
+        let end = EndInfo {
+            t_end,
+            fell,
+            periodic_switch,
+        };
         let fitness = measure.weighted(&end);
         let terms = measure.terms(&end);
         let dist = sim.data().com_pos.x - com_x0;

@@ -311,6 +311,7 @@ impl Observer for McapObserver<'_> {
             let terms: Vec<String> = f
                 .measure
                 .terms(&EndInfo {
+                    periodic_switch: None,
                     t_end: f.t,
                     fell: false,
                 })
@@ -375,6 +376,7 @@ impl Observer for McapObserver<'_> {
             self.scene(t_ns, d)?;
             if let Some(ch) = &self.measures {
                 let terms = f.measure.terms(&EndInfo {
+                    periodic_switch: None,
                     t_end: f.t,
                     fell: false,
                 });

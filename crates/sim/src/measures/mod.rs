@@ -13,6 +13,8 @@
 //! - [`step`]: `StepMeasure`, range penalties on stride length / duration / velocity per gait
 //!   cycle (scone-core);
 //! - [`periodicity`]: `PeriodicityMeasure`, the CPG's feedback-free periodicity (§3.7.1);
+//! - [`switch`]: `SwitchMeasure`, 1 for a hand-over to a CPG that was not periodic (§3.7.3,
+//!   issue 18; not a SCONE measure);
 //! - [`composite`]: `CompositeMeasure`, a weighted sum, optionally one copy per side.
 //!
 //! [`common`] holds the base properties of every measure, [`statistic`] SCONE's one
@@ -28,6 +30,7 @@ pub mod periodicity;
 pub mod reaction_force;
 pub mod statistic;
 pub mod step;
+pub mod switch;
 
 pub use common::Common;
 pub use statistic::{Mode, RangePenalty, Statistic};
@@ -78,6 +81,9 @@ pub struct EndInfo {
     pub t_end: f64,
     /// Whether the run stopped early because of a fall or a non-finite state.
     pub fell: bool,
+    /// A `switch = periodic` SwitchController's hand-over: Some(true) after convergence,
+    /// Some(false) at `max_switch_time` without it (`SwitchMeasure`); None otherwise.
+    pub periodic_switch: Option<bool>,
 }
 
 /// A reported measure term.
@@ -107,6 +113,7 @@ enum SpecKind {
     ReactionForce(reaction_force::Grf),
     Step(Box<step::Step>),
     Periodicity(periodicity::PeriodicitySpec),
+    Switch,
     Composite(Vec<MeasureSpec>),
 }
 
@@ -122,6 +129,7 @@ pub const REGISTRY: &[(&str, ParseFnBox)] = &[
     ("ReactionForceMeasure", ParseFnBox(parse_grf)),
     ("StepMeasure", ParseFnBox(parse_step)),
     ("PeriodicityMeasure", ParseFnBox(parse_periodicity)),
+    ("SwitchMeasure", ParseFnBox(parse_switch)),
     ("CompositeMeasure", ParseFnBox(composite::parse)),
 ];
 
@@ -156,6 +164,11 @@ fn parse_periodicity(n: &Node, r: &Node, _: &ParseCtx) -> zml::Result<(SpecKind,
         SpecKind::Periodicity(periodicity::parse(n, r)?),
         "Periodicity".into(),
     ))
+}
+
+fn parse_switch(_: &Node, r: &Node, _: &ParseCtx) -> zml::Result<(SpecKind, String)> {
+    switch::parse(r)?;
+    Ok((SpecKind::Switch, "Switch".into()))
 }
 
 /// A measure tree as written, validated against the model; instantiate it per evaluation.
@@ -236,6 +249,7 @@ impl MeasureSpec {
             SpecKind::ReactionForce(g) => Kind::ReactionForce(g.clone()),
             SpecKind::Step(g) => Kind::Step(g.clone()),
             SpecKind::Periodicity(p) => Kind::Fixed(p.penalty(cpg)?),
+            SpecKind::Switch => Kind::Switch,
             SpecKind::Composite(kids) => Kind::Composite(
                 kids.iter()
                     .map(|k| k.instantiate(model, init, cpg))
@@ -267,6 +281,8 @@ enum Kind {
     Step(Box<step::Step>),
     /// A value fixed when the measure is instantiated (PeriodicityMeasure).
     Fixed(f64),
+    /// From the end of the run (SwitchMeasure).
+    Switch,
     Composite(Vec<Measure>),
 }
 
@@ -297,7 +313,7 @@ impl Measure {
                 g.update(inp);
                 false
             }
-            Kind::Fixed(_) => false,
+            Kind::Fixed(_) | Kind::Switch => false,
             Kind::Composite(kids) => {
                 let mut stop = false;
                 for k in kids {
@@ -317,6 +333,7 @@ impl Measure {
             Kind::ReactionForce(g) => g.result(),
             Kind::Step(g) => g.result(),
             Kind::Fixed(v) => *v,
+            Kind::Switch => switch::result(end.periodic_switch),
             Kind::Composite(kids) => kids.iter().map(|k| k.weighted(end)).sum(),
         }
     }

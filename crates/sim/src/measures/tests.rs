@@ -102,12 +102,14 @@ fn walk(v: f64, t_end: f64, m: &mut Measure, fall_at: Option<f64>) -> EndInfo {
         }
         if m.update(&s.input()) {
             return EndInfo {
+                periodic_switch: None,
                 t_end: t,
                 fell: true,
             };
         }
     }
     EndInfo {
+        periodic_switch: None,
         t_end: t,
         fell: false,
     }
@@ -191,6 +193,7 @@ fn effort_cot_and_cubed_activation() {
         c.update(&s.input());
     }
     let end = EndInfo {
+        periodic_switch: None,
         t_end: 2.0,
         fell: false,
     };
@@ -230,6 +233,7 @@ fn dof_measures_symmetric_composite_and_terms() {
         m.update(&s.input());
     }
     let end = EndInfo {
+        periodic_switch: None,
         t_end: 1.0,
         fell: false,
     };
@@ -270,6 +274,7 @@ fn reaction_force_measure_start_time() {
         m.update(&s.input());
     }
     let r = m.result(&EndInfo {
+        periodic_switch: None,
         t_end: 2.0,
         fell: false,
     });
@@ -324,4 +329,34 @@ fn bad_measures_name_file_line_field() {
     )
     .unwrap_err();
     assert!(e.contains("m.scone:2") && e.contains("Umberger"), "{e}");
+}
+
+#[test]
+fn switch_measure_charges_a_hand_over_before_the_cpg_is_periodic() {
+    let text = "CompositeMeasure { GaitMeasure { name = Gait weight = 100 min_velocity = 0 }\n SwitchMeasure { name = Switch weight = 20 } }";
+    let m = build(&node(text), &model(), &Sample::new(0.0).input()).unwrap();
+    let end = |p: Option<bool>| EndInfo {
+        periodic_switch: p,
+        t_end: 0.0,
+        fell: false,
+    };
+    let switch = |p| {
+        m.terms(&end(p))
+            .into_iter()
+            .find(|t| t.name == "Switch")
+            .unwrap()
+            .weighted
+    };
+    // At max_switch_time unconverged: charged; converged, fixed or no switch: free.
+    assert_eq!(switch(Some(false)), 20.0);
+    assert_eq!(switch(Some(true)), 0.0);
+    assert_eq!(switch(None), 0.0);
+    let e = build(
+        &node("SwitchMeasure {\n weight = 1 strides = 3 }"),
+        &model(),
+        &Sample::new(0.0).input(),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(e.contains("strides") && e.contains(":2"), "{e}");
 }

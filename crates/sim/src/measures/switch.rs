@@ -1,0 +1,34 @@
+//! `SwitchMeasure` (issue 18, a named addition to the study's cost, §3.7.3): 1 when a
+//! `switch = periodic` SwitchController handed the muscles to a CPG that had not become
+//! periodic on the reflex gait (at `max_switch_time`, or refused with `if_not_periodic =
+//! fall`), else 0.
+//!
+//! Why: with a periodic hand-over, a CPG that never converges is handed over at
+//! `max_switch_time`, so it has fewer CPG-driven seconds in which to fall and more of the
+//! locked reference reflex gait in the cost; the first periodic study run's optimizer took
+//! that way out (4 of 5 TLU two-step results switched at 10 s unconverged). Ending such a run
+//! as a fall (`if_not_periodic = fall`) removes the way out but leaves a flat landscape
+//! (9 of 10 full runs never left their falling start). A fixed penalty keeps the walking
+//! gradient and ranks a converged walker above an unconverged one.
+
+use serde::Deserialize;
+use zml::Node;
+
+#[derive(Clone, Debug, Default, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct SwitchCfg {}
+
+/// `SwitchMeasure` has no settings of its own (name, weight and the common keys only).
+pub(crate) fn parse(rest: &Node) -> zml::Result<()> {
+    let _: SwitchCfg = zml::from_node(rest)?;
+    Ok(())
+}
+
+/// The penalty of a hand-over: 1 when it was not periodic.
+pub(crate) fn result(periodic_switch: Option<bool>) -> f64 {
+    if periodic_switch == Some(false) {
+        1.0
+    } else {
+        0.0
+    }
+}
