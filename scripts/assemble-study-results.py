@@ -3,7 +3,7 @@
 # published .par files at models/study/, the aggregate and seed 1's report in results/, every
 # seed's .par files, study.json (paths as `--out results/study` writes them) and table3.md in
 # results/seeds/seed-S/, and results/study-summary.json (seed 1's stages; tests/gait.rs reads it).
-# Third argument: the whole run's wall time [s].
+# Third argument: the whole run's wall time [s]; fourth: the commit that ran it (default HEAD).
 import json, shutil, os, glob
 import sys
 # usage: assemble-study-results.py STUDY_DIR [REPO]  (after `cpg-walk study --seeds 1..5 --out STUDY_DIR`
@@ -29,6 +29,10 @@ def rel(o):
     if isinstance(o,list): return [rel(x) for x in o]
     if isinstance(o,dict): return {k:rel(v) for k,v in o.items()}
     return o
+# results/README.md: its own header, then seed R's report README from its "Strides:" line
+rd=open(f'{RES}/README.md').read(); sr=open(f'{RUN}/seed-{R}/report/README.md').read()
+if 'Strides:' in rd and 'Strides:' in sr:
+    open(f'{RES}/README.md','w').write(rd[:rd.index('Strides:')]+sr[sr.index('Strides:'):])
 # 3. every seed: its published .par files and study.json (paths as `--out results/study` writes them)
 for d in sorted(glob.glob(f'{RUN}/seed-*')):
     s=os.path.basename(d); dst=f'{RES}/seeds/{s}'; os.makedirs(dst, exist_ok=True)
@@ -51,6 +55,7 @@ for c in ['ubg','tlu']:
         full_wall_time_s=f.get('wall_time_s'), full_best_generation=f.get('best_generation'),
         robust_switch_times=r.get('walking'), chosen_generation=r.get('chosen_generation'), choice=r.get('choice'),
         summary=r['replay']['summary'], fitness=r['replay']['fitness'], valid=r['replay'].get('valid'),
+        switched_at_s=r['replay'].get('switched_at_s'), periodic_at_switch=r['replay'].get('periodic_at_switch'),
         failed_checks=r['replay'].get('failed_checks',[])))
     for st in ['step1','step2','step3']:
         x=cs[st]
@@ -58,9 +63,12 @@ for c in ['ubg','tlu']:
             wall_time_s=x.get('wall_time_s'), attempts=len(x.get('attempts',[])) or 1, nested_ok=x.get('nested_ok'),
             chosen_generation=x.get('chosen_generation'), choice=x.get('choice'),
             summary=x['replay']['summary'], fitness=x['replay']['fitness'], valid=x['replay'].get('valid'),
+            switched_at_s=x['replay'].get('switched_at_s'), periodic_at_switch=x['replay'].get('periodic_at_switch'),
             failed_checks=x['replay'].get('failed_checks',[])))
 walls={os.path.basename(d): json.load(open(f'{d}/study.json')).get('total_wall_time_s') for d in sorted(glob.glob(f'{RUN}/seed-*'))}
-summary=dict(command='cpg-walk study --seeds 1..5 --out results/study --threads 2 && cpg-walk report results/study',
+import subprocess
+commit=sys.argv[4] if len(sys.argv) > 4 else subprocess.run(['git','-C',REPO,'rev-parse','--short','HEAD'],capture_output=True,text=True).stdout.strip() or None
+summary=dict(commit=commit, command='cpg-walk study --seeds 1..5 --out results/study --threads 2 && cpg-walk report results/study',
     seeds=[1,2,3,4,5], representative_seed=R,
     total_wall_time_s=float(sys.argv[3]) if len(sys.argv) > 3 else None, note='Wall time of the whole 5-seed run (both controllers, 2 threads) on the shared 2-core machine; per seed the sum of its stages (task wall times) in per_seed_wall_time_s. The files at models/study/ are seed %d (the first of the set, not chosen by result); every seed\'s files are in results/seeds/seed-S/.'%R,
     per_seed_wall_time_s=walls, engine='ModelHyfydy default integrator error_control_integrator_psem (accuracy 0.01); reference gait models/gh2010-cadence-h0918v3.par',

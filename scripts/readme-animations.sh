@@ -3,7 +3,7 @@
 # and re-committing models/gh2010-h0918v3.par or models/study/*-two-step.par):
 #   scripts/readme-animations.sh
 # Writes docs/media/{gh2010-reflex,tlu-two-step,ubg-two-step}.gif and ubg-vs-tlu.svg: 6 s of
-# steady walking (12-18 s, after the reflex-to-CPG switch at 5 s), 20 fps.
+# steady walking (12-18 s, after the reflex-to-CPG switch, 5.5-9 s), 20 fps.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 cargo build --release --bin cpg-walk

@@ -340,18 +340,20 @@ mod tests {
         Path::new(env!("CARGO_MANIFEST_DIR")).join("../../models/study")
     }
 
-    /// The switch check of the committed TLU two-step solution with the switch at `t`.
+    /// The switch check of the committed TLU two-step solution, handed over at `t` s
+    /// (`min_switch_time = max_switch_time = t`, as the robustness stage forces a switch
+    /// time), or where its `switch = periodic` scenario hands over (`None`).
     fn switch_at(t: Option<&str>) -> SwitchCheck {
         let s = study();
+        let key = |k: &str| format!("CmaOptimizer.SimulationObjective.SwitchController.{k}");
         let ov: Vec<Override> = t
             .map(|t| {
-                Override::new(
-                    "CmaOptimizer.SimulationObjective.SwitchController.switch_time",
-                    t,
-                )
+                vec![
+                    Override::new(&key("min_switch_time"), t),
+                    Override::new(&key("max_switch_time"), t),
+                ]
             })
-            .into_iter()
-            .collect();
+            .unwrap_or_default();
         let o =
             SimulationObjective::new(Scenario::load_with(&s.join("tlu-full.scone"), &ov).unwrap())
                 .unwrap();
@@ -368,27 +370,27 @@ mod tests {
     }
 
     #[test]
-    fn periodic_at_switch_rejects_an_early_switch_and_the_committed_5_s_switch() {
+    fn periodic_at_switch_rejects_an_early_switch_and_the_old_5_s_switch() {
         // At 0.5 s the reflex gait has made no complete stride: nothing was compared, so
         // the CPG cannot be called periodic.
         let early = switch_at(Some("0.5"));
         assert!(!early.periodic_at_switch, "{early:?}");
         assert_eq!((early.strides_checked, early.converged_in_a_row), (0, 0));
         assert!(early.worst_deviation.is_none() && (early.time_s - 0.5).abs() < 1e-9);
-        // At the committed 5 s (observed): strides of ~1.14 s, the start-up stride
-        // (0.405 s → 1.135 s, period change 0.64) is within the last three, and the stride
-        // ending at 3.23 s moved a neuron by 5.0 % of its range: 1 converged stride of 3.
-        let at5 = switch_at(None);
+        // At the old fixed 5 s: the locked reference reflex gait's start-up stride
+        // (0.405 s → 1.135 s, period change 0.64) is within the last three strides.
+        let at5 = switch_at(Some("5"));
         assert!(!at5.periodic_at_switch, "{at5:?}");
         assert_eq!((at5.strides, at5.tolerance), (3, 0.04));
-        assert_eq!((at5.strides_checked, at5.converged_in_a_row), (5, 1));
+        assert_eq!(at5.strides_checked, 5, "{at5:?}");
+        assert!(at5.converged_in_a_row < 3, "{at5:?}");
         assert!(at5.worst_period_change.unwrap() > 0.5, "{at5:?}");
-        assert!(at5.worst_deviation.unwrap() > 0.04, "{at5:?}");
-        // At 8 s the same network has converged for four strides in a row: the check can
-        // pass, and within the last three strides nothing moved by the tolerance.
-        let at8 = switch_at(Some("8"));
-        assert!(at8.periodic_at_switch, "{at8:?}");
-        assert!(at8.converged_in_a_row >= 3, "{at8:?}");
-        assert!(at8.worst_deviation.unwrap() < 0.04 && at8.worst_period_change.unwrap() < 0.04);
+        // The scenario's own hand-over (`switch = periodic`): at the first stance onset
+        // after three converged strides, 6.665 s for this network.
+        let own = switch_at(None);
+        assert!(own.periodic_at_switch, "{own:?}");
+        assert!(own.time_s > 5.0 && own.time_s < 10.0, "{own:?}");
+        assert!(own.converged_in_a_row >= 3, "{own:?}");
+        assert!(own.worst_deviation.unwrap() < 0.04 && own.worst_period_change.unwrap() < 0.04);
     }
 }
