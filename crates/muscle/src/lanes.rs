@@ -230,8 +230,10 @@ impl<S: Simd> Not for M<S> {
 /// π/2 in three pieces (k·pio2_1 exact for |k| < 2^20), then the minimax kernels
 /// `__kernel_sin`/`__kernel_cos` on [−π/4, π/4] with the reduction's tail, and the quadrant k mod 4.
 #[inline(always)]
+#[allow(clippy::excessive_precision)] // fdlibm's constants, digit for digit as published
 pub fn sincos_reduced<S: Simd>(x: F<S>) -> (F<S>, F<S>) {
-    const INVPIO2: f64 = 6.366_197_723_675_813_824_33e-01;
+    // fdlibm's invpio2 (6.36619772367581382433e-01) is this constant to the bit.
+    const INVPIO2: f64 = std::f64::consts::FRAC_2_PI;
     const PIO2_1: f64 = 1.570_796_326_734_125_614_17e+00;
     const PIO2_2: f64 = 6.077_100_506_303_965_976_60e-11;
     const PIO2_2T: f64 = 2.022_266_248_795_950_631_54e-21;
