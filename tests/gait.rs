@@ -46,6 +46,11 @@ fn num(v: &Value, k: &str) -> f64 {
 /// Walks the whole scenario duration at ≥ 1.0 m/s with step frequency and step length
 /// inside the normal ranges the study quotes (Table III: 1.50–2.19 Hz, 0.56–0.92 m).
 fn assert_walks(s: &Value, duration: f64) {
+    assert_walks_in(s, duration, 1.50..=2.19);
+}
+
+/// [`assert_walks`] with step frequencies in `freq` [Hz].
+fn assert_walks_in(s: &Value, duration: f64, freq: std::ops::RangeInclusive<f64>) {
     println!("{s}");
     assert_eq!(s["fell"], Value::Bool(false), "fell: {s}");
     assert!(
@@ -57,7 +62,7 @@ fn assert_walks(s: &Value, duration: f64) {
     let f = num(s, "step_frequency_hz");
     let l = num(s, "step_length_m");
     assert!(v >= 1.0, "velocity {v} m/s");
-    assert!((1.50..=2.19).contains(&f), "step frequency {f} Hz");
+    assert!(freq.contains(&f), "step frequency {f} Hz");
     assert!((0.56..=0.92).contains(&l), "step length {l} m");
     assert!(num(s, "cost_of_transport") > 0.0);
 }
@@ -105,13 +110,10 @@ fn tlu_beyond_the_study_walks_1_8_m_s_with_a_human_walk_ratio() {
         "models/study/beyond/tlu-fast.par",
         "models/study/beyond/tlu-fast.scone",
     );
-    // Not `assert_walks`: Finley & Cody's ranges are for self-selected speeds, and at
-    // 1.80 m/s (their velocity range ends at 1.82) this gait steps at 2.198 Hz, 0.4 % above
-    // their 2.19 Hz (models/study/beyond/README.md). Held to 1 % of it here.
-    assert_eq!(s["fell"], Value::Bool(false), "fell: {s}");
-    assert!((num(&s, "duration_s") - 20.0).abs() < 1e-6, "{s}");
-    assert!(num(&s, "step_frequency_hz") <= 2.19 * 1.01, "{s}");
-    assert!((0.56..=0.92).contains(&num(&s, "step_length_m")), "{s}");
+    // Finley & Cody's ranges are for self-selected speeds, and at 1.80 m/s (their velocity
+    // range ends at 1.82) this gait steps at 2.198 Hz, 0.4 % above their 2.19 Hz
+    // (models/study/beyond/README.md). Held to 1 % of it here.
+    assert_walks_in(&s, 20.0, 1.50..=2.19 * 1.01);
     let (v, f, l) = (
         num(&s, "velocity_mps"),
         num(&s, "step_frequency_hz"),

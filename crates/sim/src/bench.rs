@@ -177,17 +177,7 @@ pub fn optimization_throughput(
         ));
     }
     let (scn, obj) = crate::objective::load(scenario, &[])?;
-    let mut infos = obj.space().to_vec();
-    // As `cpg-walk optimize --init PAR`: one `.par` instead of the scenario's `init` blocks.
-    let inits = match init {
-        Some(p) => vec![crate::scenario::ParImport {
-            init: optim::ParInit::default(),
-            file: p.to_path_buf(),
-            at: None,
-        }],
-        None => scn.optimizer.inits.clone(),
-    };
-    crate::objective::apply_inits(&mut infos, &inits)?;
+    let (infos, _) = crate::run::initial_space(&scn, obj.as_ref(), init)?;
     let settings = crate::run::cma_settings(&scn, scn.optimizer.seed);
     let mut runs = Vec::new();
     for &n in threads {

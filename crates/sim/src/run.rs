@@ -67,6 +67,27 @@ pub(crate) fn cma_settings(scn: &Scenario, seed: u64) -> CmaSettings {
     }
 }
 
+/// The parameter space a run of `scn` starts from: the objective's parameters with their
+/// means and stds seeded by SCONE's `init` blocks (§4.1), or by the one `.par` of
+/// `optimize --init PAR` in their place.
+pub(crate) fn initial_space(
+    scn: &Scenario,
+    obj: &dyn Objective,
+    init: Option<&Path>,
+) -> Result<(Vec<optim::ParInfo>, Vec<Warning>)> {
+    let mut infos = obj.space().to_vec();
+    let inits = match init {
+        Some(p) => vec![ParImport {
+            init: ParInit::default(),
+            file: p.to_path_buf(),
+            at: None,
+        }],
+        None => scn.optimizer.inits.clone(),
+    };
+    let warnings = objective::apply_inits(&mut infos, &inits)?;
+    Ok((infos, warnings))
+}
+
 /// Most evaluation threads per core [`validate_threads`] accepts.
 pub const MAX_THREADS_PER_CORE: usize = 4;
 
@@ -247,17 +268,8 @@ impl OptimizationRun {
                 format!("the earlier run's files were moved to {}", aside.display()),
             ));
         }
-        let mut infos = obj.space().to_vec();
-        // SCONE `init` blocks (or one `.par`) seed the parameter means and stds (§4.1).
-        let inits = match &settings.init {
-            Some(p) => vec![ParImport {
-                init: ParInit::default(),
-                file: p.clone(),
-                at: None,
-            }],
-            None => scn.optimizer.inits.clone(),
-        };
-        warnings.extend(objective::apply_inits(&mut infos, &inits)?);
+        let (infos, init_warnings) = initial_space(&scn, obj.as_ref(), settings.init.as_deref())?;
+        warnings.extend(init_warnings);
         let config_digest = dir.write_config(&scn)?;
         let cma = Cma::new(&infos, cma_settings(&scn, seed))
             .map_err(|e| Error::input_in(&scn.path, e.to_string()))?;

@@ -58,6 +58,35 @@ fn number_of(ctrl: &Node, key: &str, default: f64) -> Result<f64> {
     }
 }
 
+/// Overrides that hand a `switch = periodic` SwitchController (the block at override path
+/// `block`) over at exactly `t` [s]: `min_switch_time = max_switch_time = t` and
+/// `if_not_periodic = switch`.
+pub fn pin_periodic_switch(block: &str, t: f64) -> [Override; 3] {
+    let t = t.to_string();
+    [
+        Override::new(&format!("{block}.min_switch_time"), t.clone()),
+        Override::new(&format!("{block}.max_switch_time"), t),
+        Override::new(&format!("{block}.if_not_periodic"), "switch"),
+    ]
+}
+
+/// One objective per switch time: `scenario` loaded with `overrides` and then `at(t)`.
+fn objectives_at<I: IntoIterator<Item = Override>>(
+    scenario: &Path,
+    overrides: &[Override],
+    times: &[f64],
+    at: impl Fn(f64) -> I,
+) -> Result<Vec<SimulationObjective>> {
+    times
+        .iter()
+        .map(|&t| {
+            let mut o = overrides.to_vec();
+            o.extend(at(t));
+            SimulationObjective::new(Scenario::load_with(scenario, &o)?)
+        })
+        .collect()
+}
+
 /// How the robustness check varies the switch (module doc).
 pub enum SwitchPlan {
     /// `switch = fixed`: the same times and objectives for every candidate.
@@ -70,8 +99,8 @@ pub enum SwitchPlan {
     Periodic {
         scenario: PathBuf,
         overrides: Vec<Override>,
-        /// Override paths of `min_switch_time`, `max_switch_time` and `if_not_periodic`.
-        keys: [String; 3],
+        /// Override path of the SwitchController block.
+        block: String,
         fallback_s: f64,
     },
 }
@@ -94,11 +123,7 @@ pub fn switch_plan(scenario: &Path, overrides: &[Override]) -> Result<SwitchPlan
         Some("periodic") => Ok(SwitchPlan::Periodic {
             scenario: scenario.to_path_buf(),
             overrides: overrides.to_vec(),
-            keys: [
-                format!("{prefix}.min_switch_time"),
-                format!("{prefix}.max_switch_time"),
-                format!("{prefix}.if_not_periodic"),
-            ],
+            block: prefix,
             fallback_s: number_of(
                 ctrl,
                 "min_switch_time",
@@ -112,14 +137,9 @@ pub fn switch_plan(scenario: &Path, overrides: &[Override]) -> Result<SwitchPlan
                 neuro::switch::DEFAULT_SWITCH_TIME,
             )?);
             let path = format!("{prefix}.switch_time");
-            let objs = times
-                .iter()
-                .map(|t| {
-                    let mut o = overrides.to_vec();
-                    o.push(Override::new(&path, t.to_string()));
-                    SimulationObjective::new(Scenario::load_with(scenario, &o)?)
-                })
-                .collect::<Result<Vec<_>>>()?;
+            let objs = objectives_at(scenario, overrides, &times, |t| {
+                [Override::new(&path, t.to_string())]
+            })?;
             Ok(SwitchPlan::Fixed { times, objs })
         }
     }
@@ -141,21 +161,14 @@ pub fn robustness(
         SwitchPlan::Periodic {
             scenario,
             overrides,
-            keys,
+            block,
             fallback_s,
         } => {
             let t_p = replay.switched_at_s.unwrap_or(*fallback_s);
             let times = periodic_switch_times(t_p);
-            own = times
-                .iter()
-                .map(|t| {
-                    let mut o = overrides.clone();
-                    o.push(Override::new(&keys[0], t.to_string()));
-                    o.push(Override::new(&keys[1], t.to_string()));
-                    o.push(Override::new(&keys[2], "switch"));
-                    SimulationObjective::new(Scenario::load_with(scenario, &o)?)
-                })
-                .collect::<Result<Vec<_>>>()?;
+            own = objectives_at(scenario, overrides, &times, |t| {
+                pin_periodic_switch(block, t)
+            })?;
             (times, &own, replay.switched_at_s)
         }
     };

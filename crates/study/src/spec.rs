@@ -118,10 +118,10 @@ pub fn quick_overrides(root: &Node) -> Vec<Override> {
             .and_then(|n| n.value.as_deref())
             == Some("periodic");
         if periodic {
-            let at = |key: &str| format!("{}.{key}", block.join("."));
-            o.push(Override::new(&at("min_switch_time"), t.clone()));
-            o.push(Override::new(&at("max_switch_time"), t.clone()));
-            o.push(Override::new(&at("if_not_periodic"), "switch"));
+            o.extend(crate::robustness::pin_periodic_switch(
+                &block.join("."),
+                QUICK_SWITCH_S,
+            ));
         } else {
             o.push(sw);
         }

@@ -6,9 +6,9 @@
 //! Why: with a periodic hand-over, a CPG that never converges is handed over at
 //! `max_switch_time`, so it has fewer CPG-driven seconds in which to fall and more of the
 //! locked reference reflex gait in the cost; the first periodic study run's optimizer took
-//! that way out (4 of 5 TLU two-step results switched at 10 s unconverged). Ending such a run
-//! as a fall (`if_not_periodic = fall`) removes the way out but leaves a flat landscape
-//! (9 of 10 full runs never left their falling start). A fixed penalty keeps the walking
+//! that way out (11 of its 40 published results were handed over at 10 s unconverged).
+//! Ending such a run as a fall (`if_not_periodic = fall`) removes the way out but leaves a
+//! flat landscape (9 of 10 full runs' bests fell). A fixed penalty keeps the walking
 //! gradient and ranks a converged walker above an unconverged one.
 
 use serde::Deserialize;
