@@ -91,6 +91,8 @@ pub struct BatchOutput {
     along: Vec<f64>,
     /// Pennation from the scalar fallback, where it ran.
     pennation: Option<Vec<f64>>,
+    /// Scratch of `MuscleBatch::write_outputs`: the lanes' pennation angles \[rad\].
+    angle: Vec<f64>,
 }
 
 fn zeros(n: usize) -> Vec<f64> {
@@ -147,6 +149,7 @@ impl BatchOutput {
             height: zeros(n),
             along: zeros(n),
             pennation: None,
+            angle: zeros(n),
         }
     }
 
@@ -155,13 +158,22 @@ impl BatchOutput {
     pub fn pennation(&self, i: usize) -> f64 {
         match &self.pennation {
             Some(p) => p[i],
-            None => (self.height[i] / self.along[i]).atan(),
+            None => crate::lanes::atan1(self.height[i] / self.along[i]),
         }
     }
 
     /// Muscle `i` as a [`MuscleOutput`] (one `atan` for the pennation).
     #[inline]
     pub fn output(&self, i: usize) -> MuscleOutput {
+        MuscleOutput {
+            pennation: self.pennation(i),
+            ..self.output_without_pennation(i)
+        }
+    }
+
+    /// [`BatchOutput::output`] with the pennation NaN (not evaluated).
+    #[inline]
+    fn output_without_pennation(&self, i: usize) -> MuscleOutput {
         MuscleOutput {
             excitation: self.excitation[i],
             activation: self.activation[i],
@@ -170,7 +182,7 @@ impl BatchOutput {
             fiber_length_norm: self.fiber_length_norm[i],
             fiber_velocity: self.fiber_velocity[i],
             fiber_velocity_norm: self.fiber_velocity_norm[i],
-            pennation: self.pennation(i),
+            pennation: f64::NAN,
             tendon_length: self.tendon_length[i],
             tendon_force: self.tendon_force[i],
             active_fiber_force: self.active_fiber_force[i],
@@ -219,6 +231,37 @@ impl MuscleBatch {
     /// Number of muscles.
     pub fn len(&self) -> usize {
         self.n
+    }
+
+    /// Every muscle of `out` as a [`MuscleOutput`] into `dst` (as [`BatchOutput::output`],
+    /// with the pennation angles in SIMD lanes: the same bits).
+    pub fn write_outputs(&self, out: &mut BatchOutput, dst: &mut [MuscleOutput]) {
+        struct Op<'a>(&'a [f64], &'a [f64], &'a mut [f64]);
+        impl pulp::WithSimd for Op<'_> {
+            type Output = ();
+            #[inline(always)]
+            fn with_simd<S: Simd>(self, s: S) {
+                let (h, a) = (chunks::<S>(self.0), chunks::<S>(self.1));
+                for ((h, a), y) in h.iter().zip(a).zip(chunks_mut::<S>(self.2)) {
+                    *y = crate::lanes::atan_lanes(F::new(s, *h) / F::new(s, *a)).get();
+                }
+            }
+        }
+        if out.pennation.is_none() {
+            let np = self.padded_len();
+            self.arch.dispatch(Op(
+                &out.height[..np],
+                &out.along[..np],
+                &mut out.angle[..np],
+            ));
+        }
+        let angle = out.pennation.as_deref().unwrap_or(&out.angle);
+        for (i, o) in dst.iter_mut().enumerate().take(self.n) {
+            *o = MuscleOutput {
+                pennation: angle[i],
+                ..out.output_without_pennation(i)
+            };
+        }
     }
 
     /// True without muscles.
@@ -647,12 +690,16 @@ mod tests {
                 let batch = MuscleBatch::with_arch(&ms, cfg, arch);
                 let mut out = BatchOutput::new(ms.len());
                 let mut want = vec![MuscleOutput::default(); ms.len()];
+                let mut got = vec![MuscleOutput::default(); ms.len()];
                 for _ in 0..300 {
                     let inp = inputs(&ms, &mut rng);
                     batch.eval(&ms, &inp, &mut out);
                     eval_scalar(&ms, cfg, &inp, &mut want);
+                    // All at once (SIMD pennation), against one by one and the scalar model.
+                    batch.write_outputs(&mut out, &mut got);
                     for (i, w) in want.iter().enumerate() {
-                        let g = out.output(i);
+                        let g = got[i];
+                        assert!(same(g.pennation, out.output(i).pennation), "{arch:?} {i}");
                         let pairs = [
                             ("excitation", g.excitation, w.excitation),
                             ("activation", g.activation, w.activation),

@@ -98,8 +98,9 @@ impl Fiber {
     /// Pennation angle α \[rad\].
     #[inline]
     pub fn alpha(&self) -> f64 {
-        // `along` ≥ 0.1 l_M > 0, so atan of the ratio is the angle (cheaper than atan2).
-        (self.height / self.along).atan()
+        // `along` ≥ 0.1 l_M > 0, so atan of the ratio is the angle (cheaper than atan2); the
+        // lanes' atan, so that the muscle batch's SIMD pennation has the same bits.
+        crate::lanes::atan1(self.height / self.along)
     }
 
     /// cos α [-].

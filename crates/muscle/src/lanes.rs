@@ -283,6 +283,86 @@ pub fn sincos_reduced<S: Simd>(x: F<S>) -> (F<S>, F<S>) {
     (sn, cs)
 }
 
+/// atan x per lane, within 1 ulp of the correctly rounded result, for every x (±0, ±∞ and NaN
+/// as libm). fdlibm's `s_atan.c` (Sun Microsystems, 1993, the notice above) with its branches
+/// as lane selects: the argument reduced to |t| < 0.4375 about atan(0), atan(1/2), atan(1),
+/// atan(3/2) or π/2 (one division for all lanes), then the odd minimax polynomial of degree 23.
+#[inline(always)]
+#[allow(clippy::excessive_precision)] // fdlibm's constants, digit for digit as published
+pub fn atan_lanes<S: Simd>(x: F<S>) -> F<S> {
+    const ATANHI: [f64; 4] = [
+        4.63647609000806093515e-01, // atan(0.5)hi
+        7.85398163397448278999e-01, // atan(1.0)hi
+        9.82793723247329054082e-01, // atan(1.5)hi
+        1.57079632679489655800e+00, // atan(inf)hi
+    ];
+    const ATANLO: [f64; 4] = [
+        2.26987774529616870924e-17,
+        3.06161699786838301793e-17,
+        1.39033110312309984516e-17,
+        6.12323399573676603587e-17,
+    ];
+    const AT: [f64; 11] = [
+        3.33333333333329318027e-01,
+        -1.99999999998764832476e-01,
+        1.42857142725034663711e-01,
+        -1.11111104054623557880e-01,
+        9.09088713343650656196e-02,
+        -7.69187620504482999495e-02,
+        6.66107313738753120669e-02,
+        -5.83357013379057348645e-02,
+        4.97687799461593236017e-02,
+        -3.65315727442169155270e-02,
+        1.62858201153657823623e-02,
+    ];
+    let s = x.s();
+    let c = |v: f64| F::splat(s, v);
+    let sel = F::select;
+    let neg = x.lt(c(0.0));
+    let ax = sel(neg, -x, x);
+    // fdlibm's high-word thresholds (their low words are 0, so `<` on |x| is the same test).
+    let (m0, m1, m2, m3) = (
+        ax.lt(c(0.4375)),
+        ax.lt(c(0.6875)),
+        ax.lt(c(1.1875)),
+        ax.lt(c(2.4375)),
+    );
+    let num = sel(
+        m0,
+        x,
+        sel(
+            m1,
+            2.0 * ax - 1.0,
+            sel(m2, ax - 1.0, sel(m3, ax - 1.5, c(-1.0))),
+        ),
+    );
+    let den = sel(
+        m0,
+        c(1.0),
+        sel(m1, 2.0 + ax, sel(m2, ax + 1.0, sel(m3, 1.0 + 1.5 * ax, ax))),
+    );
+    let t = num / den;
+    let z = t * t;
+    let w = z * z;
+    let s1 = z * (AT[0] + w * (AT[2] + w * (AT[4] + w * (AT[6] + w * (AT[8] + w * AT[10])))));
+    let s2 = w * (AT[1] + w * (AT[3] + w * (AT[5] + w * (AT[7] + w * AT[9]))));
+    let small = t - t * (s1 + s2);
+    let pick = |v: [f64; 4]| sel(m1, c(v[0]), sel(m2, c(v[1]), sel(m3, c(v[2]), c(v[3]))));
+    let r = pick(ATANHI) - ((t * (s1 + s2) - pick(ATANLO)) - t);
+    let r = sel(m0, small, sel(neg, -r, r));
+    // |x| < 2^-29: x itself; |x| ≥ 2^66 (or ∞): ±(atanhi[3] + atanlo[3]); NaN: x + x.
+    let r = sel(ax.lt(c(1.862645149230957e-9)), x, r);
+    let inf = c(ATANHI[3] + ATANLO[3]);
+    let r = sel(ax.ge(c(7.378697629483821e19)), sel(neg, -inf, inf), r);
+    sel(x.is_nan(), x + x, r)
+}
+
+/// atan of one value by [`atan_lanes`] on one scalar lane (the same bits as its SIMD lanes).
+#[inline]
+pub fn atan1(x: f64) -> f64 {
+    atan_lanes(F::splat(pulp::Scalar, x)).get()
+}
+
 /// Largest |x| [`sincos_reduced`] takes (k·pio2_1 exact).
 pub const SINCOS_MAX: f64 = 823_549.656_254_7; // 2^19·π/2
 
@@ -313,6 +393,20 @@ pub fn sincos(arch: pulp::Arch, x: &[f64], sin: &mut [f64], cos: &mut [f64]) {
         }
     }
     arch.dispatch(Op(x, sin, cos));
+}
+
+/// (sin x, cos x) of one value: [`sincos_reduced`] on one scalar lane, the same bits as each
+/// lane of [`sincos`] (libm beyond ±[`SINCOS_MAX`] or non-finite, as there). Deterministic on
+/// every machine (libm's last bit may differ between libm versions), and without the
+/// rounding-mode save and restore glibc's `sincos` does on every call (issue 15: 6 % of the
+/// control loop's time went to it, in the Wang 2012 rate).
+#[inline]
+pub fn sincos1(x: f64) -> (f64, f64) {
+    if !(x.abs() <= SINCOS_MAX) {
+        return x.sin_cos();
+    }
+    let (s, c) = sincos_reduced(F::splat(pulp::Scalar, x));
+    (s.get(), c.get())
 }
 
 /// `x` as lane chunks (`x.len()` a multiple of the lane count; a remainder is left out).
@@ -411,6 +505,92 @@ mod tests {
                 out[3 * n + i] = a.min_c(0.5).get();
             }
         }
+    }
+
+    #[test]
+    fn atan_within_an_ulp_of_libm_and_the_same_on_every_arch() {
+        struct Op<'a>(&'a [f64], &'a mut [f64]);
+        impl pulp::WithSimd for Op<'_> {
+            type Output = ();
+            #[inline(always)]
+            fn with_simd<S: Simd>(self, s: S) {
+                for (x, y) in chunks::<S>(self.0).iter().zip(chunks_mut::<S>(self.1)) {
+                    *y = atan_lanes(F::new(s, *x)).get();
+                }
+            }
+        }
+        let mut x = vec![
+            0.0, -0.0, 1e-300, -3e-10, 0.4375, 0.6875, 1.1875, 2.4375, 1.0, -1.0,
+        ];
+        x.extend([
+            7.378697629483821e19,
+            -1e300,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ]);
+        let mut st = 0x9e37_79b9_7f4a_7c15u64;
+        for i in 0..40_000 {
+            st ^= st << 13;
+            st ^= st >> 7;
+            st ^= st << 17;
+            let u = (st >> 11) as f64 / (1u64 << 53) as f64;
+            let sign = if i % 2 == 0 { 1.0 } else { -1.0 };
+            x.push(
+                sign * match i % 4 {
+                    0 => 3.0 * u, // the reductions' ranges
+                    1 => 10f64.powf(12.0 * u - 6.0),
+                    2 => 0.4375 * (1.0 + 1e-12 * (u - 0.5)), // at the thresholds
+                    _ => 2.4375 * (1.0 + 1e-12 * (u - 0.5)),
+                },
+            );
+        }
+        x.truncate(x.len() / MAX_LANES * MAX_LANES);
+        let scalar: Vec<f64> = x.iter().map(|&v| atan1(v)).collect();
+        for (&v, &got) in x.iter().zip(&scalar) {
+            let want = v.atan();
+            let ulp = f64::EPSILON * want.abs().max(f64::MIN_POSITIVE);
+            assert!(
+                (got - want).abs() <= ulp,
+                "atan({v:e}) = {got:e}, libm {want:e}"
+            );
+            assert_eq!(
+                got.is_sign_negative(),
+                want.is_sign_negative(),
+                "atan({v:e})"
+            );
+        }
+        assert!(atan1(f64::NAN).is_nan());
+        each_arch(|arch| {
+            let mut y = vec![0.0; x.len()];
+            arch.dispatch(Op(&x, &mut y));
+            for i in 0..x.len() {
+                assert_eq!(
+                    y[i].to_bits(),
+                    scalar[i].to_bits(),
+                    "{arch:?} atan({:e})",
+                    x[i]
+                );
+            }
+        });
+    }
+
+    #[test]
+    fn sincos1_is_every_lane_of_sincos() {
+        let x: Vec<f64> = (0..64).map(|i| (i as f64 - 20.0) * 0.3711).collect();
+        for arch in available_archs() {
+            let (mut sn, mut cs) = (vec![0.0; x.len()], vec![0.0; x.len()]);
+            sincos(arch, &x, &mut sn, &mut cs);
+            for i in 0..x.len() {
+                let (s1, c1) = sincos1(x[i]);
+                assert_eq!(
+                    (s1.to_bits(), c1.to_bits()),
+                    (sn[i].to_bits(), cs[i].to_bits())
+                );
+            }
+        }
+        // Beyond the reduction's range and non-finite: libm, as `sincos`.
+        assert_eq!(sincos1(1e7).0.to_bits(), 1e7f64.sin().to_bits());
+        assert!(sincos1(f64::NAN).0.is_nan() && sincos1(f64::INFINITY).1.is_nan());
     }
 
     #[test]

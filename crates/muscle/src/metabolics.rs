@@ -3,6 +3,7 @@
 
 use std::f64::consts::FRAC_PI_2;
 
+use crate::lanes;
 use crate::mtu::MuscleOutput;
 use crate::params::{strip_side, MuscleParams};
 
@@ -71,8 +72,20 @@ pub fn wang2012_length_factor(l_norm: f64) -> f64 {
 /// step's outputs (clamped excitation u, activation a, l̃, v_CE [m/s], F_MTU, F_active).
 #[inline]
 pub fn wang2012_rate_with(mass: f64, r: f64, out: &MuscleOutput) -> Wang2012Rate {
-    let (su, cu) = (FRAC_PI_2 * out.excitation).sin_cos();
-    let (sa, ca) = (FRAC_PI_2 * out.activation).sin_cos();
+    let u = lanes::sincos1(FRAC_PI_2 * out.excitation);
+    let a = lanes::sincos1(FRAC_PI_2 * out.activation);
+    wang2012_rate_sc(mass, r, out, u, a)
+}
+
+/// [`wang2012_rate_with`] given (sin, cos) of π/2·u and of π/2·a.
+#[inline]
+fn wang2012_rate_sc(
+    mass: f64,
+    r: f64,
+    out: &MuscleOutput,
+    (su, cu): (f64, f64),
+    (sa, ca): (f64, f64),
+) -> Wang2012Rate {
     let fa = 40.0 * r * su + 133.0 * (1.0 - r) * (1.0 - cu);
     let fm = 74.0 * r * sa + 111.0 * (1.0 - r) * (1.0 - ca);
     let g = wang2012_length_factor(out.fiber_length_norm);
@@ -224,12 +237,29 @@ pub fn wang2012_model_rate(
     muscles: &[Wang2012Muscle],
     outputs: &[MuscleOutput],
 ) -> f64 {
-    wang2012_basal_rate(body_mass)
-        + muscles
-            .iter()
-            .zip(outputs)
-            .map(|(m, o)| m.rate(o).total)
-            .sum::<f64>()
+    // The sines and cosines of a block of muscles in one SIMD call (the same bits as
+    // `Wang2012Muscle::rate`'s, `lanes::sincos1`), the sum in muscle order as there.
+    const BLOCK: usize = 32;
+    let arch = lanes::best_arch();
+    let mut sum = 0.0;
+    for (ms, os) in muscles.chunks(BLOCK).zip(outputs.chunks(BLOCK)) {
+        let n = ms.len().min(os.len());
+        let mut x = [0.0; lanes::padded(2 * BLOCK)];
+        let (mut sn, mut cs) = (
+            [0.0; lanes::padded(2 * BLOCK)],
+            [0.0; lanes::padded(2 * BLOCK)],
+        );
+        for (i, o) in os[..n].iter().enumerate() {
+            (x[i], x[n + i]) = (FRAC_PI_2 * o.excitation, FRAC_PI_2 * o.activation);
+        }
+        let w = lanes::padded(2 * n);
+        lanes::sincos(arch, &x[..w], &mut sn[..w], &mut cs[..w]);
+        for (i, (m, o)) in ms[..n].iter().zip(&os[..n]).enumerate() {
+            let (u, a) = ((sn[i], cs[i]), (sn[n + i], cs[n + i]));
+            sum += wang2012_rate_sc(m.mass, m.slow_twitch_ratio, o, u, a).total;
+        }
+    }
+    wang2012_basal_rate(body_mass) + sum
 }
 
 #[cfg(test)]
@@ -290,6 +320,52 @@ mod tests {
         .unwrap();
         let e = wang2012_model_rate(74.5314, &[wm, wm], &[out, out]);
         assert!((e - (1.51 * 74.5314 + 2.0 * w.total)).abs() < 1e-9);
+    }
+
+    #[test]
+    fn model_rate_is_the_muscle_rates_summed_in_order_bit_for_bit() {
+        // The batched sines (one SIMD call per 32 muscles) against one muscle at a time, for
+        // fewer than a block, exactly one, and more (the second block's sum continues the first).
+        let p = soleus();
+        let ratios = FiberRatios::default();
+        let wm = Wang2012Muscle::new(&p, &ratios, SPECIFIC_TENSION, MUSCLE_DENSITY).unwrap();
+        for n in [0, 1, 18, 32, 45] {
+            let outs: Vec<MuscleOutput> = (0..n)
+                .map(|i| MuscleOutput {
+                    excitation: (i as f64 * 0.137).fract(),
+                    activation: (i as f64 * 0.291 + 0.05).fract(),
+                    fiber_length_norm: 0.4 + 0.03 * i as f64,
+                    fiber_velocity: -0.3 + 0.02 * i as f64,
+                    tendon_force: 300.0 + i as f64,
+                    active_fiber_force: 250.0,
+                    ..Default::default()
+                })
+                .collect();
+            let ms = vec![wm; n];
+            let one_by_one: f64 = outs.iter().map(|o| wm.rate(o).total).sum();
+            let want = wang2012_basal_rate(74.5) + one_by_one;
+            let got = wang2012_model_rate(74.5, &ms, &outs);
+            assert_eq!(
+                got.to_bits(),
+                want.to_bits(),
+                "{n} muscles: {got} vs {want}"
+            );
+        }
+        // And the per-muscle sines are libm's to an ulp (the rate differs from a libm rate by
+        // rounding only).
+        let out = MuscleOutput {
+            excitation: 0.3,
+            activation: 0.7,
+            ..Default::default()
+        };
+        let (su, cu) = (FRAC_PI_2 * 0.3f64).sin_cos();
+        let (sa, ca) = (FRAC_PI_2 * 0.7f64).sin_cos();
+        let r = 0.5;
+        let libm = 40.0 * r * su + 133.0 * (1.0 - r) * (1.0 - cu);
+        let libm_m = 74.0 * r * sa + 111.0 * (1.0 - r) * (1.0 - ca);
+        let w = wang2012_rate_with(1.0, r, &out);
+        assert!((w.activation - libm).abs() <= 4.0 * f64::EPSILON * libm);
+        assert!((w.maintenance - 0.5 * libm_m).abs() <= 4.0 * f64::EPSILON * libm_m);
     }
 
     #[test]

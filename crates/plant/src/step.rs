@@ -105,8 +105,8 @@ pub struct Data {
     /// and [`step`]; not refreshed between the substeps of a step).
     pub paths: Vec<PathState>,
     /// Per muscle: the muscle model's output (tendon force, fiber velocity, sensors, …).
-    /// Complete after [`forward`] and [`step`]; between the substeps of a step the pennation
-    /// (reporting only) is not evaluated and reads NaN.
+    /// Complete after [`forward`] and [`step`]; not refreshed between the substeps of a step
+    /// (the substeps use the muscle batch's own arrays).
     pub muscles: Vec<MuscleOutput>,
     /// Per muscle: excitation held over the last step [-] (before the muscle model's clamp).
     pub excitations: Vec<f64>,
@@ -285,18 +285,18 @@ fn check_sizes(model: &Model, d: &Data, excitations: &[f64]) -> Result<(), StepE
 /// `Data` evaluated at this state needs only ȧ(u, a) refreshed.
 fn refresh_excitations(model: &Model, d: &mut Data, excitations: &[f64]) {
     let cfg = &model.muscle_config;
+    let out = &mut d.msc.output;
     for (m, p) in model.muscles.iter().enumerate() {
-        let out = &mut d.muscles[m];
         let u = excitations[m]
             .max(cfg.min_excitation)
             .min(cfg.max_excitation);
-        out.excitation = u;
-        out.activation_rate = muscle::activation_derivative(
+        out.excitation[m] = u;
+        out.activation_rate[m] = muscle::activation_derivative(
             cfg.activation,
             p.activation_rate,
             p.deactivation_rate,
             u,
-            out.activation,
+            out.activation[m],
         );
         d.excitations[m] = excitations[m];
     }
@@ -451,8 +451,9 @@ pub(crate) fn stage_muscle_paths(model: &Model, s: &State, d: &mut Data) {
     d.msc.geo.eval(model, &d.kin, &s.qd);
 }
 
-/// Muscle forces: (path lengths, muscle states, u) ⇒ muscle outputs (`MuscleBatch`); adds
-/// Q = F_T·r to `qf` (τ = −F ∂L/∂q, equations.md §4.1).
+/// Muscle forces: (path lengths, muscle states, u) ⇒ muscle outputs (`MuscleBatch`, in its
+/// structure-of-arrays output; `Data::muscles` is filled from it by the outputs stage, once per
+/// step rather than per substep); adds Q = F_T·r to `qf` (τ = −F ∂L/∂q, equations.md §4.1).
 pub(crate) fn stage_muscle_forces(
     model: &Model,
     s: &State,
@@ -474,34 +475,6 @@ pub(crate) fn stage_muscle_forces(
     let force = &o.tendon_force[..nm];
     for (&(m, dof), &r) in sc.geo.terms.iter().zip(&sc.geo.moment_arm) {
         qf[dof] += force[m] * r;
-    }
-    // (Every array sliced to the muscle count once: no per-element checks or reloads.)
-    let (ex, act, rate) = (
-        &o.excitation[..nm],
-        &o.activation[..nm],
-        &o.activation_rate[..nm],
-    );
-    let (len, norm) = (&o.fiber_length[..nm], &o.fiber_length_norm[..nm]);
-    let (vel, veln) = (&o.fiber_velocity[..nm], &o.fiber_velocity_norm[..nm]);
-    let (tlen, fa) = (&o.tendon_length[..nm], &o.active_fiber_force[..nm]);
-    let (fp, fnorm) = (&o.passive_fiber_force[..nm], &o.force_norm[..nm]);
-    for (m, out) in d.muscles[..nm].iter_mut().enumerate() {
-        // The pennation (an atan, reporting only) is filled in by `stage_outputs`.
-        *out = MuscleOutput {
-            excitation: ex[m],
-            activation: act[m],
-            activation_rate: rate[m],
-            fiber_length: len[m],
-            fiber_length_norm: norm[m],
-            fiber_velocity: vel[m],
-            fiber_velocity_norm: veln[m],
-            pennation: f64::NAN,
-            tendon_length: tlen[m],
-            tendon_force: force[m],
-            active_fiber_force: fa[m],
-            passive_fiber_force: fp[m],
-            force_norm: fnorm[m],
-        };
     }
     d.excitations.copy_from_slice(excitations);
 }
@@ -527,9 +500,10 @@ pub(crate) fn stage_solve(model: &Model, s: &State, d: &mut Data, h: f64) -> Res
 /// Outputs: kin ⇒ whole-body COM position/velocity, pelvis COM, body poses, energies; muscle
 /// pennation angles.
 pub(crate) fn stage_outputs(model: &Model, d: &mut Data) {
+    let sc = &mut d.msc;
+    sc.batch.write_outputs(&mut sc.output, &mut d.muscles);
     let geo = &d.msc.geo;
-    for (m, (out, ps)) in d.muscles.iter_mut().zip(d.paths.iter_mut()).enumerate() {
-        out.pennation = d.msc.output.pennation(m);
+    for (m, ps) in d.paths.iter_mut().enumerate() {
         *ps = PathState {
             length: geo.length[m],
             velocity: geo.velocity[m],
@@ -571,11 +545,17 @@ pub(crate) fn stage_outputs(model: &Model, d: &mut Data) {
 pub(crate) fn integrate(s: &mut State, d: &Data, h: f64) {
     s.qd += h * d.qacc;
     s.q += h * s.qd;
-    for (m, out) in d.muscles.iter().enumerate() {
-        let st = &mut s.muscles[m];
-        st.activation = (st.activation + h * out.activation_rate).clamp(0.0, 1.0);
-        st.fiber_length = out.fiber_length + h * out.fiber_velocity;
-        st.fiber_velocity = out.fiber_velocity;
+    let o = &d.msc.output;
+    let nm = d.muscles.len();
+    let (rate, len, vel) = (
+        &o.activation_rate[..nm],
+        &o.fiber_length[..nm],
+        &o.fiber_velocity[..nm],
+    );
+    for (m, st) in s.muscles[..nm].iter_mut().enumerate() {
+        st.activation = (st.activation + h * rate[m]).clamp(0.0, 1.0);
+        st.fiber_length = len[m] + h * vel[m];
+        st.fiber_velocity = vel[m];
     }
     s.t += h;
 }
@@ -701,18 +681,39 @@ struct Derivs {
 
 impl Derivs {
     fn of(model: &Model, d: &Data, h: f64) -> Derivs {
-        let mut muscles = [(0.0, 0.0, 0.0); MAX_MUSCLES];
-        for (m, out) in d.muscles.iter().enumerate().take(model.num_muscles()) {
-            muscles[m] = (out.activation_rate, out.fiber_length, out.fiber_velocity);
-        }
-        Derivs {
+        let mut x = Derivs {
             qacc: d.qacc,
             mass_matrix: d.mass_matrix,
             damping: d.damping,
             rhs: d.qfrc_bias + d.qfrc_applied,
             h,
             legs: d.msc.legs,
-            muscles,
+            muscles: [(0.0, 0.0, 0.0); MAX_MUSCLES],
+        };
+        x.load_muscles(model, d);
+        x
+    }
+
+    /// Becomes [`Derivs::of`] in place (no 2 KB temporary per accepted step).
+    fn load(&mut self, model: &Model, d: &Data, h: f64) {
+        self.qacc = d.qacc;
+        self.mass_matrix = d.mass_matrix;
+        self.damping = d.damping;
+        self.rhs = d.qfrc_bias + d.qfrc_applied;
+        self.h = h;
+        self.legs = d.msc.legs;
+        self.load_muscles(model, d);
+    }
+
+    fn load_muscles(&mut self, model: &Model, d: &Data) {
+        let o = &d.msc.output;
+        for (m, x) in self
+            .muscles
+            .iter_mut()
+            .enumerate()
+            .take(model.num_muscles())
+        {
+            *x = (o.activation_rate[m], o.fiber_length[m], o.fiber_velocity[m]);
         }
     }
 
@@ -728,18 +729,23 @@ impl Derivs {
         q.iter().all(|v| v.is_finite()).then_some(q)
     }
 
-    /// As [`integrate`], from these derivatives with q̈ `qacc`.
-    fn integrate(&self, model: &Model, s: &mut State, qacc: &VecN, h: f64) {
-        s.qd += h * qacc;
-        s.q += h * s.qd;
-        for m in 0..model.num_muscles() {
-            let (rate, l, v) = self.muscles[m];
-            let st = &mut s.muscles[m];
-            st.activation = (st.activation + h * rate).clamp(0.0, 1.0);
-            st.fiber_length = l + h * v;
-            st.fiber_velocity = v;
+    /// As [`integrate`], from these derivatives with q̈ `qacc`: `s1` becomes the step from `s`
+    /// (every field the model uses; the unused muscle slots are left as they are).
+    fn integrate(&self, model: &Model, s: &State, s1: &mut State, qacc: &VecN, h: f64) {
+        s1.qd = s.qd + h * qacc;
+        s1.q = s.q + h * s1.qd;
+        let nm = model.num_muscles();
+        for ((x, st), st1) in self.muscles[..nm]
+            .iter()
+            .zip(&s.muscles[..nm])
+            .zip(&mut s1.muscles[..nm])
+        {
+            let (rate, l, v) = *x;
+            st1.activation = (st.activation + h * rate).clamp(0.0, 1.0);
+            st1.fiber_length = l + h * v;
+            st1.fiber_velocity = v;
         }
-        s.t += h;
+        s1.t = s.t + h;
     }
 }
 
@@ -785,6 +791,7 @@ fn variable_steps(
     // Derivatives at the start: the last control step's final evaluation when it matches.
     let h_cached = data
         .cache
+        .as_ref()
         .filter(|c| c.0 == *state && c.1 == *tau_ext)
         .map(|c| c.2);
     let mut d0 = match h_cached {
@@ -801,24 +808,34 @@ fn variable_steps(
     // `data` holds the evaluation at `state` (true after an accepted step).
     let mut data_at_state = true;
     let eps = 1e-9 * dt_control;
-    while t_end - state.t > eps {
-        let remaining = t_end - state.t;
+    // The accepted state and the trial step in two buffers that trade places on acceptance
+    // (no state copies per step); `state` is written back when the control step ends.
+    let mut buf = [*state, *state];
+    let mut cur = 0;
+    let result = loop {
+        let (s0, s1) = match &mut buf {
+            [a, b] if cur == 0 => (&*a, b),
+            [a, b] => (&*b, a),
+        };
+        if t_end - s0.t <= eps {
+            break Ok(());
+        }
+        let remaining = t_end - s0.t;
         // Do not leave a sliver shorter than the minimum step after this one.
         let h_try = if remaining <= h || remaining - h < ctl.min_step {
             remaining
         } else {
             h
         };
-        let mut s1 = *state;
         let err = match d0.qacc_for(model, h_try) {
             Some(qacc0) => {
-                d0.integrate(model, &mut s1, &qacc0, h_try);
+                d0.integrate(model, s0, s1, &qacc0, h_try);
                 data_at_state = false;
                 if s1.is_finite(model)
-                    && forward_dynamics(model, &s1, data, excitations, tau_ext, h_try).is_ok()
+                    && forward_dynamics(model, s1, data, excitations, tau_ext, h_try).is_ok()
                 {
                     let dqd = 0.5 * h_try * (data.qacc - qacc0);
-                    let dq = 0.5 * h_try * (s1.qd - state.qd);
+                    let dq = 0.5 * h_try * (s1.qd - s0.qd);
                     body_error(model, &data.kin, &dq, &dqd, ctl.angular_weight)
                 } else {
                     f64::INFINITY
@@ -834,10 +851,10 @@ fn variable_steps(
         let accept = err <= ctl.accuracy || h_try <= ctl.min_step || ctl.predictive;
         if accept {
             if !err.is_finite() {
-                return Err(StepError::NonFinite { t: state.t });
+                break Err(StepError::NonFinite { t: s0.t });
             }
-            *state = s1;
-            d0 = Derivs::of(model, data, h_try);
+            cur = 1 - cur;
+            d0.load(model, data, h_try);
             data_at_state = true;
             data.accepted_steps += 1;
             // A step cut short by the control-step end does not shrink the next one.
@@ -848,7 +865,9 @@ fn variable_steps(
             data.rejected_steps += 1;
             h = (h_try * factor).clamp(ctl.min_step, ctl.max_step);
         }
-    }
+    };
+    *state = buf[cur];
+    result?;
     data.step_size = h;
     state.t = t_end;
     if data_at_state {
