@@ -17,7 +17,10 @@ field() { awk -v RS='"name":' -v n="\"$1" 'index($0, n) == 1 { if (match($0, /"u
 for r in $(seq "$rounds"); do
     for b in old new; do
         if [ $b = old ]; then bin=$old_bin dir=$old_dir; else bin=$new_bin dir=$new_dir; fi
-        (cd "$dir" && "$bin" bench --json --throughput-generations 0 >"$tmp/out" 2>/dev/null) \
+        # One run per benchmark for every build (`--repeat 1` where the build has it, so that
+        # neither side gets a best of several), without the optimizer's throughput run.
+        (cd "$dir" && "$bin" bench --json --throughput-generations 0 --repeat 1 >"$tmp/out" 2>/dev/null) \
+            || (cd "$dir" && "$bin" bench --json --throughput-generations 0 >"$tmp/out" 2>/dev/null) \
             || (cd "$dir" && "$bin" bench --json >"$tmp/out")
         p=$(field plant/constant_excitation "$tmp/out")
         o=$(field objective/ "$tmp/out")

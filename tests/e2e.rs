@@ -534,9 +534,18 @@ fn bench_reports_us_per_step_and_realtime_factor() {
     for s in sims {
         assert!(s["us_per_step"].as_f64().unwrap() > 0.0, "{s}");
         assert!(s["realtime_factor"].as_f64().unwrap() > 0.0, "{s}");
+        // On-CPU time (the thread's clock) cannot exceed the wall time of the same best run
+        // by more than the clocks' granularity.
+        let cpu = s["cpu_us_per_step"].as_f64().unwrap();
+        assert!(
+            cpu > 0.0 && cpu <= 1.05 * s["us_per_step"].as_f64().unwrap() + 0.05,
+            "{s}"
+        );
+        assert_eq!(s["integrator"], "error_control", "{s}");
     }
     assert!(v["optimizer"][0]["us_per_generation"].as_f64().unwrap() > 0.0);
     expect_bad(&["bench", "--duration=-1"], &["duration"]);
+    expect_bad(&["bench", "--repeat", "0"], &["repeat"]);
 }
 
 #[test]

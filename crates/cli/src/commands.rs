@@ -268,7 +268,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
             Some(bundled("gh2010-h0918v3.par")),
         ),
     };
-    let r = sim::bench::run(&scenario, par.as_deref(), a.duration)?;
+    let r = sim::bench::run(&scenario, par.as_deref(), a.duration, a.repeat)?;
     let tp = match a.throughput_generations {
         0 => None,
         g => Some(sim::bench::optimization_throughput(
@@ -297,6 +297,8 @@ pub fn bench(a: BenchArgs) -> Result<()> {
                 {
                     "name": "plant/constant_excitation",
                     "us_per_step": p.us_per_step,
+                    "cpu_us_per_step": r.plant_cpu_us_per_step,
+                    "integrator": r.integrator,
                     "realtime_factor": p.realtime_factor,
                     "steps": p.steps,
                     "substep_s": p.substep_s,
@@ -318,6 +320,8 @@ pub fn bench(a: BenchArgs) -> Result<()> {
                 {
                     "name": format!("objective/{}", r.name),
                     "us_per_step": o.us_per_step,
+                    "cpu_us_per_step": o.cpu_us_per_step,
+                    "integrator": r.integrator,
                     "us_per_control_step": o.us_per_control_step,
                     "realtime_factor": o.realtime_factor,
                     "simulated_s": o.simulated_s,
@@ -341,8 +345,8 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         return Ok(());
     }
     println!(
-        "plant/constant_excitation: {:.2} µs/substep, {:.1}× real time ({:.2} s simulated, {})",
-        p.us_per_step, p.realtime_factor, p.simulated_s, r.simd
+        "plant/constant_excitation: {:.2} µs per simulated ms ({:.2} on-CPU), {:.1}× real time ({:.2} s simulated, {}, {})",
+        p.us_per_step, r.plant_cpu_us_per_step, p.realtime_factor, p.simulated_s, r.integrator, r.simd
     );
     let st = &r.stages;
     println!(
@@ -358,9 +362,10 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         st.per_step_us(r.substeps)
     );
     println!(
-        "objective/{}: {:.2} µs/substep ({:.1} µs/control step), {:.1}× real time ({:.2} s simulated{})",
+        "objective/{}: {:.2} µs per simulated ms ({:.2} on-CPU; {:.1} µs/control step), {:.1}× real time ({:.2} s simulated{})",
         r.name,
         o.us_per_step,
+        o.cpu_us_per_step,
         o.us_per_control_step,
         o.realtime_factor,
         o.simulated_s,

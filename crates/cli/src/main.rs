@@ -222,6 +222,10 @@ pub struct BenchArgs {
     /// Simulated seconds per simulation benchmark.
     #[arg(long, value_name = "SECONDS", default_value_t = 10.0)]
     pub duration: f64,
+    /// Runs of the plant and control-loop benchmarks; each figure is the fastest run's (the
+    /// first run of a process is slower while the CPU and caches warm up).
+    #[arg(long, value_name = "N", default_value_t = 3)]
+    pub repeat: usize,
     /// Scenario for the simulation benchmarks (default: models/gh2010-h0918v3.scone, with the
     /// committed walking gait models/gh2010-h0918v3.par for the control-loop benchmark).
     #[arg(long, value_name = "FILE")]

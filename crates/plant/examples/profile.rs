@@ -21,21 +21,8 @@ fn main() {
     )
     .unwrap();
     // On-CPU time of this thread (ns), robust to a loaded machine's waits for the CPU.
-    let cpu = || -> f64 {
-        #[repr(C)]
-        struct Timespec {
-            s: i64,
-            ns: i64,
-        }
-        extern "C" {
-            fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
-        }
-        const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
-        let mut ts = Timespec { s: 0, ns: 0 };
-        // SAFETY: clock_gettime writes one timespec into `ts`.
-        unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-        ts.s as f64 * 1e9 + ts.ns as f64
-    };
+    let t0 = cpu_time::ThreadTime::now();
+    let cpu = || -> f64 { t0.elapsed().as_secs_f64() * 1e9 };
     let reps: usize = std::env::args()
         .nth(2)
         .and_then(|s| s.parse().ok())

@@ -1,7 +1,9 @@
 //! The full control loop of a scenario at a `.par` point (default: the bundled Geyer–Herr
 //! scenario and its committed gait), for profiles: `perf record target/release/examples/loop_profile`,
 //! or with a repeat count (`loop_profile SCONE PAR 10`) the best on-CPU time per simulated ms
-//! (the thread's CPU clock, robust to a loaded machine) and the physics steps per control step.
+//! (the thread's CPU clock, robust to a loaded machine) and the physics steps per control step;
+//! then the same for `cpg-walk bench`'s plant benchmark (`plant/constant_excitation`: the
+//! scenario's model and initial state, 10 s at excitation 0.05).
 use std::path::PathBuf;
 
 fn main() {
@@ -16,21 +18,9 @@ fn main() {
         .map(PathBuf::from)
         .unwrap_or_else(|| root.join("models/gh2010-h0918v3.par"));
     let reps: usize = args.next().and_then(|s| s.parse().ok()).unwrap_or(1);
-    let cpu = || -> f64 {
-        #[repr(C)]
-        struct Timespec {
-            s: i64,
-            ns: i64,
-        }
-        extern "C" {
-            fn clock_gettime(clock: i32, ts: *mut Timespec) -> i32;
-        }
-        const CLOCK_THREAD_CPUTIME_ID: i32 = 3;
-        let mut ts = Timespec { s: 0, ns: 0 };
-        // SAFETY: clock_gettime writes one timespec into `ts`.
-        unsafe { clock_gettime(CLOCK_THREAD_CPUTIME_ID, &mut ts) };
-        ts.s as f64 * 1e9 + ts.ns as f64
-    };
+    // On-CPU time of this thread (ns), robust to a loaded machine's waits for the CPU.
+    let t0 = cpu_time::ThreadTime::now();
+    let cpu = || -> f64 { t0.elapsed().as_secs_f64() * 1e9 };
     let obj = sim::objective::SimulationObjective::new(
         sim::scenario::Scenario::load(&scn).expect("scenario"),
     )
@@ -65,5 +55,21 @@ fn main() {
     println!(
         "fitness {} over {:.3} s (fell {}): best on-CPU {best:.3} µs per simulated ms over {reps} runs",
         ev.fitness, ev.summary.duration_s, ev.summary.fell
+    );
+    let mut best = f64::INFINITY;
+    for _ in 0..reps {
+        let c0 = cpu();
+        let r = plant::bench::simulate_constant_excitation(
+            &obj.model,
+            &obj.base_state,
+            10.0,
+            0.05,
+            obj.dt,
+        );
+        let c1 = cpu();
+        best = best.min((c1 - c0) / 1e3 / (r.simulated_s * 1e3));
+    }
+    println!(
+        "plant/constant_excitation: best on-CPU {best:.3} µs per simulated ms over {reps} runs"
     );
 }

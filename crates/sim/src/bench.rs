@@ -22,8 +22,11 @@ use std::time::Instant;
 /// The full-objective benchmark's figures.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct ObjectiveBench {
-    /// Wall time per physics substep [µs].
+    /// Wall time per `Settings::substep` of simulated time (1 ms: per simulated ms with the
+    /// error-controlled integrator, whose steps vary) [µs].
     pub us_per_step: f64,
+    /// As `us_per_step`, on-CPU time of the thread (not counting waits for a shared CPU) [µs].
+    pub cpu_us_per_step: f64,
     /// Wall time per control step [µs].
     pub us_per_control_step: f64,
     /// Simulated / wall time [-].
@@ -40,6 +43,10 @@ pub struct BenchReport {
     /// The scenario's file stem.
     pub name: String,
     pub plant: plant::bench::BenchResult,
+    /// The plant benchmark's on-CPU time per `Settings::substep` of simulated time [µs].
+    pub plant_cpu_us_per_step: f64,
+    /// The scenario's integrator: `fixed_step` or `error_control`.
+    pub integrator: &'static str,
     /// Cost per call of each plant stage [µs] along the plant benchmark's trajectory.
     pub stages: plant::bench::StageCosts,
     /// The SIMD instruction set of the muscle batch (`muscle::lanes::best_arch`).
@@ -53,12 +60,23 @@ pub struct BenchReport {
 }
 
 /// Runs the benchmarks for `seconds` of simulated time on `scenario`, at the point of
-/// `par` (the parameter means without one).
-pub fn run(scenario: &Path, par: Option<&Path>, seconds: f64) -> Result<BenchReport> {
+/// `par` (the parameter means without one). The plant and control-loop benchmarks run
+/// `repeats` times and keep their fastest run (wall and on-CPU time each their own minimum):
+/// the first run of a process is slower (measured: up to 45 % on this machine, while the CPU
+/// and caches warm up), and a shared machine only ever adds time.
+pub fn run(
+    scenario: &Path,
+    par: Option<&Path>,
+    seconds: f64,
+    repeats: usize,
+) -> Result<BenchReport> {
     if !seconds.is_finite() || seconds <= 0.0 {
         return Err(Error::input(format!(
             "--duration {seconds}: must be > 0 [s]"
         )));
+    }
+    if repeats == 0 {
+        return Err(Error::input("--repeat 0: must be ≥ 1".to_string()));
     }
     let mut scn = Scenario::load(scenario)?;
     scn.simulation_mut()?.max_duration = seconds;
@@ -66,8 +84,27 @@ pub fn run(scenario: &Path, par: Option<&Path>, seconds: f64) -> Result<BenchRep
     let model = &obj.model;
 
     // Plant alone, constant excitation, from the scenario's initial state.
-    let p =
-        plant::bench::simulate_constant_excitation(model, &obj.base_state, seconds, 0.05, obj.dt);
+    let (mut p, mut plant_cpu_us_per_step) = (None::<plant::bench::BenchResult>, f64::NAN);
+    for _ in 0..repeats {
+        let cpu0 = cpu_time::ThreadTime::try_now().ok();
+        let r = plant::bench::simulate_constant_excitation(
+            model,
+            &obj.base_state,
+            seconds,
+            0.05,
+            obj.dt,
+        );
+        if let Some(c) = cpu0.and_then(|c| c.try_elapsed().ok()) {
+            if r.steps > 0 {
+                plant_cpu_us_per_step =
+                    plant_cpu_us_per_step.min(c.as_secs_f64() * 1e6 / r.steps as f64);
+            }
+        }
+        if p.as_ref().is_none_or(|b| r.us_per_step < b.us_per_step) {
+            p = Some(r);
+        }
+    }
+    let p = p.expect("repeats ≥ 1");
     let stages = plant::bench::stage_costs(model, &obj.base_state, 0.05, 500);
     let simd = format!("{:?}", muscle::lanes::best_arch());
     let simd = match simd.split('(').next().unwrap_or("") {
@@ -83,13 +120,22 @@ pub fn run(scenario: &Path, par: Option<&Path>, seconds: f64) -> Result<BenchRep
         Some(f) => obj.point_from_par(f)?.0,
         None => obj.means(),
     };
-    let t0 = Instant::now();
-    let ev = obj.evaluate(&point)?;
-    let wall = t0.elapsed().as_secs_f64();
+    let (mut wall, mut cpu, mut ev) = (f64::INFINITY, f64::NAN, None);
+    for _ in 0..repeats {
+        let (t0, cpu0) = (Instant::now(), cpu_time::ThreadTime::try_now().ok());
+        let e = obj.evaluate(&point)?;
+        wall = wall.min(t0.elapsed().as_secs_f64());
+        if let Some(c) = cpu0.and_then(|c| c.try_elapsed().ok()) {
+            cpu = cpu.min(c.as_secs_f64());
+        }
+        ev = Some(e);
+    }
+    let ev = ev.expect("repeats ≥ 1");
     let ctrl_steps = (ev.summary.duration_s / obj.dt).round().max(1.0);
     let sub = (obj.dt / model.settings.substep).round().max(1.0);
     let objective = ObjectiveBench {
         us_per_step: wall * 1e6 / (ctrl_steps * sub),
+        cpu_us_per_step: cpu * 1e6 / (ctrl_steps * sub),
         us_per_control_step: wall * 1e6 / ctrl_steps,
         realtime_factor: if wall > 0.0 {
             ev.summary.duration_s / wall
@@ -112,6 +158,11 @@ pub fn run(scenario: &Path, par: Option<&Path>, seconds: f64) -> Result<BenchRep
             .map(|s| s.to_string_lossy().to_string())
             .unwrap_or_default(),
         plant: p,
+        plant_cpu_us_per_step,
+        integrator: match model.settings.integrator {
+            plant::Integrator::FixedStep => "fixed_step",
+            plant::Integrator::ErrorControl { .. } => "error_control",
+        },
         stages,
         simd,
         substeps: (obj.dt / model.settings.substep).round().max(1.0),
