@@ -1,7 +1,9 @@
 //! Bit fingerprint of whole simulations: FNV-1a over every state and output bit of several
 //! runs (walking-like excitations with contact and limits, both activation laws, GH2010,
 //! locked DOFs, explicit damping, a drop-and-land). Two builds print the same lines exactly
-//! when they simulate the same bits. `cargo run -p plant --release --example fingerprint`
+//! when they simulate the same bits. The pennation angle (an output only, read by nothing in
+//! the simulation) has its own fingerprint, so that a change of its atan shows apart from the
+//! simulation's bits. `cargo run -p plant --release --example fingerprint`
 use muscle::{ActivationModel, MuscleModel};
 use plant::*;
 
@@ -72,7 +74,6 @@ impl Fnv {
                 o.fiber_length_norm,
                 o.fiber_velocity,
                 o.fiber_velocity_norm,
-                o.pennation,
                 o.tendon_length,
                 o.tendon_force,
                 o.active_fiber_force,
@@ -94,6 +95,7 @@ fn run(name: &str, m: &Model, s0: &State, seconds: f64) {
     let mut s = *s0;
     let mut d = Data::new(m);
     let mut h = Fnv(0xcbf2_9ce4_8422_2325);
+    let mut hp = Fnv(0xcbf2_9ce4_8422_2325);
     let nm = m.num_muscles();
     let mut u = vec![0.0; nm];
     let n = (seconds / 0.005).round() as usize;
@@ -113,8 +115,12 @@ fn run(name: &str, m: &Model, s0: &State, seconds: f64) {
         }
         h.state(m, &s);
         h.data(&d);
+        d.muscles.iter().for_each(|o| hp.f(o.pennation));
     }
-    println!("{name}: {done} steps, fingerprint {:016x}", h.0);
+    println!(
+        "{name}: {done} steps, fingerprint {:016x} (pennation {:016x})",
+        h.0, hp.0
+    );
 }
 
 fn main() {
