@@ -291,10 +291,10 @@ pub fn sincos_reduced<S: Simd>(x: F<S>) -> (F<S>, F<S>) {
 #[allow(clippy::excessive_precision)] // fdlibm's constants, digit for digit as published
 pub fn atan_lanes<S: Simd>(x: F<S>) -> F<S> {
     const ATANHI: [f64; 4] = [
-        4.63647609000806093515e-01, // atan(0.5)hi
-        7.85398163397448278999e-01, // atan(1.0)hi
-        9.82793723247329054082e-01, // atan(1.5)hi
-        1.57079632679489655800e+00, // atan(inf)hi
+        4.63647609000806093515e-01,  // atan(0.5)hi
+        std::f64::consts::FRAC_PI_4, // atan(1.0)hi: fdlibm's 7.85398163397448278999e-01
+        9.82793723247329054082e-01,  // atan(1.5)hi
+        std::f64::consts::FRAC_PI_2, // atan(inf)hi: fdlibm's 1.57079632679489655800e+00
     ];
     const ATANLO: [f64; 4] = [
         2.26987774529616870924e-17,
@@ -402,11 +402,12 @@ pub fn sincos(arch: pulp::Arch, x: &[f64], sin: &mut [f64], cos: &mut [f64]) {
 /// control loop's time went to it, in the Wang 2012 rate).
 #[inline]
 pub fn sincos1(x: f64) -> (f64, f64) {
-    if !(x.abs() <= SINCOS_MAX) {
-        return x.sin_cos();
+    if x.abs() <= SINCOS_MAX {
+        let (s, c) = sincos_reduced(F::splat(pulp::Scalar, x));
+        (s.get(), c.get())
+    } else {
+        x.sin_cos()
     }
-    let (s, c) = sincos_reduced(F::splat(pulp::Scalar, x));
-    (s.get(), c.get())
 }
 
 /// `x` as lane chunks (`x.len()` a multiple of the lane count; a remainder is left out).
@@ -560,6 +561,11 @@ mod tests {
             );
         }
         assert!(atan1(f64::NAN).is_nan());
+        // fdlibm's atanhi[1] and atanhi[3], digit for digit, are these constants to the bit.
+        #[allow(clippy::excessive_precision, clippy::approx_constant)]
+        let (pi4, pi2) = (7.85398163397448278999e-01f64, 1.57079632679489655800e+00f64);
+        assert_eq!(pi4.to_bits(), std::f64::consts::FRAC_PI_4.to_bits());
+        assert_eq!(pi2.to_bits(), std::f64::consts::FRAC_PI_2.to_bits());
         each_arch(|arch| {
             let mut y = vec![0.0; x.len()];
             arch.dispatch(Op(&x, &mut y));
