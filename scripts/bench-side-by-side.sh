@@ -5,12 +5,8 @@
 # of `plant/constant_excitation` and `objective/gh2010-h0918v3` [µs per simulated ms].
 #   scripts/bench-side-by-side.sh OLD_BIN OLD_CHECKOUT NEW_BIN NEW_CHECKOUT [ROUNDS]
 # (worktree and build of a baseline: see scripts/throughput-side-by-side.sh).
-set -euo pipefail
-[ $# -ge 4 ] || { sed -n 2,7p "$0"; exit 2; }
-abs() { (cd "$(dirname "$1")" && echo "$PWD/$(basename "$1")"); }
-old_bin=$(abs "$1"); old_dir=$(cd "$2" && pwd); new_bin=$(abs "$3"); new_dir=$(cd "$4" && pwd)
-rounds=${5:-5}
-tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
+usage_lines=7 default_rounds=5
+. "$(dirname "$0")/side-by-side-args.sh"
 # `us_per_step` of the named benchmark in `bench --json`: the first after its name (every
 # build writes a benchmark's name before its `us_per_step`).
 field() { awk -v RS='"name":' -v n="\"$1" 'index($0, n) == 1 { if (match($0, /"us_per_step":[0-9.e+-]+/)) { print substr($0, RSTART + 14, RLENGTH - 14); exit } }' "$2"; }

@@ -9,12 +9,8 @@
 #       target/release/cpg-walk . 2
 # (`cpg-walk bench --throughput-generations 20` measures the same for one build, with the
 # parallel efficiency and its causes.)
-set -euo pipefail
-[ $# -ge 4 ] || { sed -n 2,11p "$0"; exit 2; }
-abs() { (cd "$(dirname "$1")" && echo "$PWD/$(basename "$1")"); }
-old_bin=$(abs "$1"); old_dir=$(cd "$2" && pwd); new_bin=$(abs "$3"); new_dir=$(cd "$4" && pwd)
-rounds=${5:-2}
-tmp=$(mktemp -d); trap 'rm -rf "$tmp"' EXIT
+usage_lines=11 default_rounds=2
+. "$(dirname "$0")/side-by-side-args.sh"
 run() { # label bin checkout threads
     rm -rf "$tmp/run"
     local t0 t1 ev
