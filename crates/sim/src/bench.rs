@@ -62,7 +62,7 @@ pub struct BenchReport {
 /// Runs the benchmarks for `seconds` of simulated time on `scenario`, at the point of
 /// `par` (the parameter means without one). The plant and control-loop benchmarks run
 /// `repeats` times and keep their fastest run (wall and on-CPU time each their own minimum):
-/// the first run of a process is slower (measured: up to 45 % on this machine, while the CPU
+/// the first run of a process is slower (measured: up to 50 % on this machine, while the CPU
 /// and caches warm up), and a shared machine only ever adds time.
 pub fn run(
     scenario: &Path,
