@@ -70,30 +70,24 @@ fn mjcf(m: &Model, s: &State, u: f64, integrator: &str) -> (String, usize) {
         match &b.joint {
             None => {
                 let _ = writeln!(x, "<body name=\"{}\" pos=\"0 0 0\">{inertial}", b.name);
-                for (axis, src) in [("1 0 0", "_tx"), ("0 1 0", "_ty")] {
+                // The root's three DOFs: slides along x and y, the hinge about z.
+                for (kind, axis, src) in [
+                    ("slide", "1 0 0", "_tx"),
+                    ("slide", "0 1 0", "_ty"),
+                    ("hinge", "0 0 1", "_rz"),
+                ] {
                     let d = m
                         .dofs
                         .iter()
-                        .position(|d| d.source == format!("{}{src}", b.name));
-                    let d = d.expect("root translation dof");
+                        .position(|d| d.source == format!("{}{src}", b.name))
+                        .expect("the root's three dofs");
                     let _ = writeln!(
                         x,
-                        "<joint name=\"{}\" type=\"slide\" axis=\"{axis}\"/>",
+                        "<joint name=\"{}\" type=\"{kind}\" axis=\"{axis}\"/>",
                         m.dofs[d].name
                     );
                     qpos_order.push(d);
                 }
-                let d = m
-                    .dofs
-                    .iter()
-                    .position(|d| d.source == format!("{}_rz", b.name));
-                let d = d.expect("root rotation dof");
-                let _ = writeln!(
-                    x,
-                    "<joint name=\"{}\" type=\"hinge\" axis=\"0 0 1\"/>",
-                    m.dofs[d].name
-                );
-                qpos_order.push(d);
             }
             Some(j) => {
                 let _ = writeln!(
