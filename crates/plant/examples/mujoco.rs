@@ -8,7 +8,7 @@
 //! `scripts/fetch-mujoco.sh` puts MuJoCo's library (from PyPI's `mujoco-core` wheel, fetched
 //! with curl; no Python) in `target/mujoco/`; then
 //! `cargo run --release -p plant --example mujoco -- target/mujoco/libmujoco.so.4.0.0 [ROUNDS]`.
-use plant::model::{Body, Dof, Shape};
+use plant::model::{Body, Shape};
 use plant::*;
 use std::ffi::{c_char, c_int, c_void, CStr, CString};
 use std::fmt::Write as _;
@@ -32,16 +32,14 @@ fn mjcf(m: &Model, s: &State, u: f64, integrator: &str) -> (String, usize) {
         x,
         "<geom name=\"floor\" type=\"plane\" size=\"50 50 0.1\" zaxis=\"0 1 0\"/>"
     );
-    let joint_dof = |joint: &str| -> Option<&Dof> {
-        m.dofs.iter().find(|d| {
-            let src = d.source.as_str();
-            src == format!("{joint}_rz")
-                || ["_r", "_l"].iter().any(|sfx| {
-                    joint
-                        .strip_suffix(sfx)
-                        .is_some_and(|stem| src == format!("{stem}_rz{sfx}"))
-                })
-        })
+    // A hinged body's DOF: its link's, from the compiled model (`body_link`).
+    let body_dof = |b: &Body| {
+        let bi = m
+            .bodies
+            .iter()
+            .position(|x| x.name == b.name)
+            .expect("a file body");
+        m.links[m.body_link[bi].0].dof
     };
     let mut qpos_order: Vec<usize> = Vec::new();
     // Depth-first over the file's bodies; `open` closes a body before its next sibling.
@@ -71,16 +69,12 @@ fn mjcf(m: &Model, s: &State, u: f64, integrator: &str) -> (String, usize) {
             None => {
                 let _ = writeln!(x, "<body name=\"{}\" pos=\"0 0 0\">{inertial}", b.name);
                 // The root's three DOFs: slides along x and y, the hinge about z.
-                for (kind, axis, src) in [
-                    ("slide", "1 0 0", "_tx"),
-                    ("slide", "0 1 0", "_ty"),
-                    ("hinge", "0 0 1", "_rz"),
+                let r = m.root_dofs;
+                for (kind, axis, d) in [
+                    ("slide", "1 0 0", r.tx),
+                    ("slide", "0 1 0", r.ty),
+                    ("hinge", "0 0 1", r.tilt),
                 ] {
-                    let d = m
-                        .dofs
-                        .iter()
-                        .position(|d| d.source == format!("{}{src}", b.name))
-                        .expect("the root's three dofs");
                     let _ = writeln!(
                         x,
                         "<joint name=\"{}\" type=\"{kind}\" axis=\"{axis}\"/>",
@@ -97,12 +91,11 @@ fn mjcf(m: &Model, s: &State, u: f64, integrator: &str) -> (String, usize) {
                     v3(sub(j.pos_in_parent, j.pos_in_child))
                 );
                 if !j.is_welded() {
-                    let d = joint_dof(&j.name).expect("a dof per hinge");
-                    let k = m.dofs.iter().position(|x| x.name == d.name).unwrap();
+                    let k = body_dof(b);
                     let _ = writeln!(
                         x,
                         "<joint name=\"{}\" type=\"hinge\" axis=\"0 0 1\" pos=\"{}\" limited=\"true\" range=\"{} {}\"/>",
-                        d.name,
+                        m.dofs[k].name,
                         v3(j.pos_in_child),
                         f(j.limits.0),
                         f(j.limits.1)

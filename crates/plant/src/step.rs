@@ -666,7 +666,7 @@ struct StepControl {
 /// The derivatives one evaluation gives the integrator, kept apart from `Data` so that a
 /// rejected step needs no re-evaluation: q̈ with what re-solves it for another step (M, D, the
 /// force sum), and per muscle (ȧ, clamped l_M, l̇_M).
-#[derive(Clone, Copy)]
+#[derive(Clone, Copy, Default)]
 struct Derivs {
     qacc: VecN,
     mass_matrix: MatN,
@@ -681,16 +681,8 @@ struct Derivs {
 
 impl Derivs {
     fn of(model: &Model, d: &Data, h: f64) -> Derivs {
-        let mut x = Derivs {
-            qacc: d.qacc,
-            mass_matrix: d.mass_matrix,
-            damping: d.damping,
-            rhs: d.qfrc_bias + d.qfrc_applied,
-            h,
-            legs: d.msc.legs,
-            muscles: [(0.0, 0.0, 0.0); MAX_MUSCLES],
-        };
-        x.load_muscles(model, d);
+        let mut x = Derivs::default();
+        x.load(model, d, h);
         x
     }
 
@@ -702,10 +694,6 @@ impl Derivs {
         self.rhs = d.qfrc_bias + d.qfrc_applied;
         self.h = h;
         self.legs = d.msc.legs;
-        self.load_muscles(model, d);
-    }
-
-    fn load_muscles(&mut self, model: &Model, d: &Data) {
         let o = &d.msc.output;
         for (m, x) in self
             .muscles

@@ -84,27 +84,20 @@ pub fn run(
     let model = &obj.model;
 
     // Plant alone, constant excitation, from the scenario's initial state.
-    let (mut p, mut plant_cpu_us_per_step) = (None::<plant::bench::BenchResult>, f64::NAN);
-    for _ in 0..repeats {
-        let cpu0 = cpu_time::ThreadTime::try_now().ok();
-        let r = plant::bench::simulate_constant_excitation(
+    let (p, _, plant_cpu) = fastest(repeats, || {
+        Ok(plant::bench::simulate_constant_excitation(
             model,
             &obj.base_state,
             seconds,
             0.05,
             obj.dt,
-        );
-        if let Some(c) = cpu0.and_then(|c| c.try_elapsed().ok()) {
-            if r.steps > 0 {
-                plant_cpu_us_per_step =
-                    plant_cpu_us_per_step.min(c.as_secs_f64() * 1e6 / r.steps as f64);
-            }
-        }
-        if p.as_ref().is_none_or(|b| r.us_per_step < b.us_per_step) {
-            p = Some(r);
-        }
-    }
-    let p = p.expect("repeats ≥ 1");
+        ))
+    })?;
+    let plant_cpu_us_per_step = if p.steps > 0 {
+        plant_cpu * 1e6 / p.steps as f64
+    } else {
+        f64::NAN
+    };
     let stages = plant::bench::stage_costs(model, &obj.base_state, 0.05, 500);
     let simd = format!("{:?}", muscle::lanes::best_arch());
     let simd = match simd.split('(').next().unwrap_or("") {
@@ -120,17 +113,7 @@ pub fn run(
         Some(f) => obj.point_from_par(f)?.0,
         None => obj.means(),
     };
-    let (mut wall, mut cpu, mut ev) = (f64::INFINITY, f64::NAN, None);
-    for _ in 0..repeats {
-        let (t0, cpu0) = (Instant::now(), cpu_time::ThreadTime::try_now().ok());
-        let e = obj.evaluate(&point)?;
-        wall = wall.min(t0.elapsed().as_secs_f64());
-        if let Some(c) = cpu0.and_then(|c| c.try_elapsed().ok()) {
-            cpu = cpu.min(c.as_secs_f64());
-        }
-        ev = Some(e);
-    }
-    let ev = ev.expect("repeats ≥ 1");
+    let (ev, wall, cpu) = fastest(repeats, || obj.evaluate(&point))?;
     let ctrl_steps = (ev.summary.duration_s / obj.dt).round().max(1.0);
     let sub = (obj.dt / model.settings.substep).round().max(1.0);
     let objective = ObjectiveBench {
@@ -165,11 +148,30 @@ pub fn run(
         },
         stages,
         simd,
-        substeps: (obj.dt / model.settings.substep).round().max(1.0),
+        substeps: sub,
         objective,
         cma_update,
         ellipsoid,
     })
+}
+
+/// Runs `f` `repeats` (≥ 1) times: the fastest run's result and wall time, and the shortest
+/// on-CPU time of the thread [s] (its own minimum; NaN where the thread clock is unavailable).
+fn fastest<T>(repeats: usize, mut f: impl FnMut() -> Result<T>) -> Result<(T, f64, f64)> {
+    let (mut best, mut cpu) = (None::<(T, f64)>, f64::NAN);
+    for _ in 0..repeats.max(1) {
+        let (t0, c0) = (Instant::now(), cpu_time::ThreadTime::try_now().ok());
+        let r = f()?;
+        let wall = t0.elapsed().as_secs_f64();
+        if let Some(c) = c0.and_then(|c| c.try_elapsed().ok()) {
+            cpu = cpu.min(c.as_secs_f64());
+        }
+        if best.as_ref().is_none_or(|b| wall < b.1) {
+            best = Some((r, wall));
+        }
+    }
+    let (r, wall) = best.expect("at least one run");
+    Ok((r, wall, cpu))
 }
 
 /// One thread count of [`optimization_throughput`].
