@@ -189,22 +189,26 @@ impl<'a> StageRunner<'a> {
             std::hint::black_box(&self.state),
             &mut self.data,
         );
-        match stage {
-            Stage::Kinematics => step::stage_kinematics(m, s, d),
-            Stage::PassiveForces => step::stage_passive_forces(m, s, d, &mut self.qf),
-            Stage::MusclePaths => step::stage_muscle_paths(m, s, d),
-            Stage::MuscleForces => step::stage_muscle_forces(m, s, d, &self.u, &mut self.qf),
-            Stage::MassMatrix => step::stage_mass_matrix(m, d),
-            Stage::Solve => {
-                let _ = step::stage_solve(m, s, d, m.settings.substep);
-            }
-            Stage::Integration => {
-                let mut s2 = *s;
-                step::integrate(&mut s2, d, 1e-9);
-                std::hint::black_box(&s2);
-            }
-            Stage::Outputs => step::stage_outputs(m, d),
-        }
+        // Compiled as in the step (`step::on_best_arch`).
+        step::on_best_arch(
+            #[inline(always)]
+            || match stage {
+                Stage::Kinematics => step::stage_kinematics(m, s, d),
+                Stage::PassiveForces => step::stage_passive_forces(m, s, d, &mut self.qf),
+                Stage::MusclePaths => step::stage_muscle_paths(m, s, d),
+                Stage::MuscleForces => step::stage_muscle_forces(m, s, d, &self.u, &mut self.qf),
+                Stage::MassMatrix => step::stage_mass_matrix(m, d),
+                Stage::Solve => {
+                    let _ = step::stage_solve(m, s, d, m.settings.substep);
+                }
+                Stage::Integration => {
+                    let mut s2 = *s;
+                    step::integrate(&mut s2, d, 1e-9);
+                    std::hint::black_box(&s2);
+                }
+                Stage::Outputs => step::stage_outputs(m, d),
+            },
+        )
     }
 }
 
@@ -240,6 +244,19 @@ pub fn stage_costs_with(
         }
         best
     };
+    // Each stage alone, compiled as in the step (`step::on_best_arch`).
+    macro_rules! stage {
+        ($e:expr) => {
+            time(&mut || {
+                step::on_best_arch(
+                    #[inline(always)]
+                    || {
+                        let _ = $e;
+                    },
+                )
+            })
+        };
+    }
     let (mut s, mut sum, mut n) = (*init, StageCosts::default(), 0.0f64);
     for _ in 0..20 {
         for _ in 0..20 {
@@ -250,20 +267,16 @@ pub fn stage_costs_with(
         let state = s;
         let _ = step::forward(model, &state, &mut d, &u, &VecN::zeros(), h);
         let st = std::hint::black_box(&state);
-        sum.kinematics_us += time(&mut || step::stage_kinematics(model, st, &mut d));
         let mut qf = VecN::zeros();
-        sum.passive_forces_us +=
-            time(&mut || step::stage_passive_forces(model, st, &mut d, &mut qf));
-        sum.muscle_paths_us += time(&mut || step::stage_muscle_paths(model, st, &mut d));
-        sum.muscle_forces_us +=
-            time(&mut || step::stage_muscle_forces(model, st, &mut d, &u, &mut qf));
-        sum.mass_matrix_us += time(&mut || step::stage_mass_matrix(model, &mut d));
-        sum.solve_us += time(&mut || {
-            let _ = step::stage_solve(model, st, &mut d, h);
-        });
+        sum.kinematics_us += stage!(step::stage_kinematics(model, st, &mut d));
+        sum.passive_forces_us += stage!(step::stage_passive_forces(model, st, &mut d, &mut qf));
+        sum.muscle_paths_us += stage!(step::stage_muscle_paths(model, st, &mut d));
+        sum.muscle_forces_us += stage!(step::stage_muscle_forces(model, st, &mut d, &u, &mut qf));
+        sum.mass_matrix_us += stage!(step::stage_mass_matrix(model, &mut d));
+        sum.solve_us += stage!(step::stage_solve(model, st, &mut d, h));
         let mut s2 = state;
-        sum.integration_us += time(&mut || step::integrate(&mut s2, &d, 1e-9));
-        sum.outputs_us += time(&mut || step::stage_outputs(model, &mut d));
+        sum.integration_us += stage!(step::integrate(&mut s2, &d, 1e-9));
+        sum.outputs_us += stage!(step::stage_outputs(model, &mut d));
         n += 1.0;
     }
     let mean = |v: f64| v / n.max(1.0);

@@ -29,6 +29,7 @@ fn com_columns(
 /// with m_e = Σm, S_e = Σm c, J_e = Σ(m|c|² + I) over e's subtree; M_{tx,e} = −(S_e − m_e p_e)_y,
 /// M_{ty,e} = (S_e − m_e p_e)_x; M_{tx,tx} = M_{ty,ty} = total mass. Positions relative to the
 /// root origin (no cancellation far from the start).
+#[inline(always)]
 pub fn mass_matrix(model: &Model, k: &Kinematics, m: &mut MatN) {
     let o = k.origin[0];
     let (mut ms, mut ss, mut js) = ([0.0; NLINK], [V2::zeros(); NLINK], [0.0; NLINK]);
@@ -98,6 +99,7 @@ pub fn add_bias(model: &Model, k: &Kinematics, gravity: f64, qf: &mut VecN) {
 }
 
 /// Kinetic energy ½ Σ (m|ċ|² + Iθ̇²) [J].
+#[inline(always)]
 pub fn kinetic_energy(model: &Model, k: &Kinematics) -> f64 {
     model
         .links
@@ -110,6 +112,7 @@ pub fn kinetic_energy(model: &Model, k: &Kinematics) -> f64 {
 }
 
 /// Gravitational potential energy Σ m g y_com [J] (zero at y = 0).
+#[inline(always)]
 pub fn potential_energy(model: &Model, k: &Kinematics, gravity: f64) -> f64 {
     model
         .links
@@ -134,6 +137,7 @@ pub fn solve(model: &Model, a: MatN, rhs: &VecN) -> Option<VecN> {
 /// Solves (M + h·D) q̈ = rhs (D and h from `damping` when given) as [`solve`], with the legs
 /// `legs` from [`leg_chains`] (cached by the caller). Forms only the entries it reads when no DOF
 /// is locked.
+#[inline(always)]
 pub fn solve_damped(
     model: &Model,
     legs: Option<[[usize; 3]; 2]>,

@@ -11,7 +11,7 @@ use crate::model::*;
 /// θ = penetration beyond [min, max]; τ = −k_α θ (1 + k_ω θ̇_pen)₊ with θ̇_pen = q̇·sign θ, the
 /// sign-consistent reading of the manual's τ = −k_α θ(1 + k_ω ω) (equations.md §2.1).
 /// Returns (τ [N·m], −∂τ/∂q̇ [N·m·s/rad] ≥ 0).
-#[inline]
+#[inline(always)]
 pub fn limit_torque(lim: &Limit, q: f64, qd: f64) -> (f64, f64) {
     let theta = if q < lim.min {
         q - lim.min
@@ -50,7 +50,7 @@ pub struct ContactForce {
 
 /// Hunt–Crossley sphere–plane force (equations.md §3.2): F_n = (k_eff d)^{3/2}(1 + 1.5 c ḋ),
 /// ḋ = −v_n, clamped ≥ 0; friction per `friction` (§3.3).
-#[inline]
+#[inline(always)]
 pub fn contact_force(
     c: &ContactSphere,
     g: &Ground,

@@ -50,6 +50,7 @@ pub fn cross(a: V2, b: V2) -> f64 {
 /// (q, q̇) ⇒ link angles, origins, COMs, velocities, centripetal accelerations, DOF pivots.
 /// The link angles' sines and cosines come from one SIMD call (`muscle::lanes::sincos`, within
 /// 1 ulp of libm).
+#[inline(always)]
 pub fn kinematics(model: &Model, q: &VecN, qd: &VecN, k: &mut Kinematics) {
     let RootDofs { tx, ty, tilt } = model.root_dofs;
     // θ_T = φ, θ_i = θ_p + q_i (equations.md §1.1–1.2), then all (cos θ, sin θ) at once.
@@ -100,6 +101,7 @@ impl Kinematics {
     /// without the pose, the sines and cosines or the accelerations, and with each lever arm
     /// rotated once for all of `qd` (the integrator's error maps q-space errors to the links
     /// this way, `step::body_error`).
+    #[inline(always)]
     pub fn link_velocities<const N: usize>(
         &self,
         model: &Model,
@@ -177,6 +179,7 @@ impl Kinematics {
     /// origin [N·m] (n = Σ (x − o) × f over the link's point forces): Q_tx, Q_ty = Σ f, and for
     /// the hinge d of link e, Q_d = N_e − (p_d − o) × F_e with (F_e, N_e) summed over e's subtree.
     /// One pass over the links instead of one chain walk per force (equations.md §1.3).
+    #[inline(always)]
     pub fn link_wrenches_to_generalized(
         &self,
         model: &Model,

@@ -224,6 +224,7 @@ impl PathGeometry {
 
     /// Lengths, velocities and moment arms of every muscle at kinematics `k` and joint
     /// velocities `qd` (into `length`, `velocity`, `moment_arm`).
+    #[inline(always)]
     pub fn eval(&mut self, model: &Model, k: &Kinematics, qd: &VecN) {
         // cos, sin of each hinge angle q = θ_child − θ_parent from the link angles.
         let mut cs = [(1.0, 0.0); NLINK];
