@@ -543,6 +543,14 @@ fn bench_reports_us_per_step_and_realtime_factor() {
         );
         assert_eq!(s["integrator"], "error_control", "{s}");
     }
+    // The plant's integrator steps: each at most one control step (5 ms) long; the error
+    // estimate rejects some.
+    let p = &sims[0];
+    let (acc, rej) = (
+        p["accepted_steps"].as_u64().unwrap(),
+        p["rejected_steps"].as_u64().unwrap(),
+    );
+    assert!(acc as f64 >= 200.0 / 5.0 && acc + rej > 0, "{p}");
     assert!(v["optimizer"][0]["us_per_generation"].as_f64().unwrap() > 0.0);
     expect_bad(&["bench", "--duration=-1"], &["duration"]);
     expect_bad(&["bench", "--repeat", "0"], &["repeat"]);

@@ -304,6 +304,8 @@ pub fn bench(a: BenchArgs) -> Result<()> {
                     "substep_s": p.substep_s,
                     "simulated_s": p.simulated_s,
                     "non_finite": p.non_finite,
+                    "accepted_steps": p.accepted_steps,
+                    "rejected_steps": p.rejected_steps,
                     "simd": r.simd,
                     "stages_us": {
                         "kinematics": r.stages.kinematics_us,

@@ -22,6 +22,10 @@ pub struct BenchResult {
     pub wall_s: f64,
     /// Whether the simulation became non-finite (a "fall" for scoring).
     pub non_finite: bool,
+    /// Physics steps the integrator took, accepted and rejected (`Data::accepted_steps`,
+    /// `Data::rejected_steps`): one dynamics evaluation each; with error control not `steps`.
+    pub accepted_steps: u64,
+    pub rejected_steps: u64,
 }
 
 /// Simulates `seconds` [s] from `init` with every excitation fixed at `excitation` [-], in
@@ -69,6 +73,8 @@ pub fn simulate_constant_excitation(
         simulated_s: simulated,
         wall_s: wall,
         non_finite,
+        accepted_steps: d.accepted_steps,
+        rejected_steps: d.rejected_steps,
     }
 }
 
