@@ -522,6 +522,39 @@ fn check_accepts_bundled_files_and_help_documents_flags() {
 }
 
 #[test]
+fn replays_are_bit_identical_on_every_instruction_set() {
+    // The step is compiled for AVX-512, AVX2 and plain x86-64 (`plant::step`'s dispatch);
+    // forcing each one must give the same full-state log, byte for byte (on a CPU without
+    // one, `CPG_WALK_SIMD` falls back to the best it has, which must match too).
+    let dir = tempfile::tempdir().unwrap();
+    let mut logs = Vec::new();
+    for arch in ["scalar", "avx2", "avx512"] {
+        let mcap = dir.path().join(format!("{arch}.mcap"));
+        let o = bin()
+            .env("CPG_WALK_SIMD", arch)
+            .args([
+                "replay",
+                "models/gh2010-h0918v3.par",
+                "--scenario",
+                "models/gh2010-h0918v3.scone",
+                "--json",
+                "--out",
+            ])
+            .arg(&mcap)
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        logs.push((arch, o.stdout, std::fs::read(&mcap).unwrap()));
+    }
+    let (a0, s0, m0) = &logs[0];
+    assert!(m0.len() > 1_000_000, "a 20 s full-state log");
+    for (a, s, m) in &logs[1..] {
+        assert_eq!(s, s0, "summary {a} vs {a0}");
+        assert!(m == m0, "MCAP log {a} differs from {a0}");
+    }
+}
+
+#[test]
 fn bench_reports_us_per_step_and_realtime_factor() {
     let o = bin()
         .args(["bench", "--json", "--duration", "0.2"])
