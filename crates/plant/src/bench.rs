@@ -101,6 +101,20 @@ pub struct StageCosts {
 }
 
 impl StageCosts {
+    /// The field of `stage`.
+    fn of_mut(&mut self, stage: Stage) -> &mut f64 {
+        match stage {
+            Stage::Kinematics => &mut self.kinematics_us,
+            Stage::PassiveForces => &mut self.passive_forces_us,
+            Stage::MusclePaths => &mut self.muscle_paths_us,
+            Stage::MuscleForces => &mut self.muscle_forces_us,
+            Stage::MassMatrix => &mut self.mass_matrix_us,
+            Stage::Solve => &mut self.solve_us,
+            Stage::Integration => &mut self.integration_us,
+            Stage::Outputs => &mut self.outputs_us,
+        }
+    }
+
     /// Sum of the stages a physics step runs (outputs once per control step of `substeps`).
     pub fn per_step_us(&self, substeps: f64) -> f64 {
         self.kinematics_us
@@ -163,6 +177,9 @@ pub struct StageRunner<'a> {
     data: Data,
     u: Vec<f64>,
     qf: VecN,
+    /// What the integration stage advances (by 1 ns a call, so that it times the update
+    /// alone, not a state copy).
+    next: State,
 }
 
 impl<'a> StageRunner<'a> {
@@ -184,6 +201,7 @@ impl<'a> StageRunner<'a> {
             data,
             u,
             qf: VecN::zeros(),
+            next: *state,
         }
     }
 
@@ -208,9 +226,8 @@ impl<'a> StageRunner<'a> {
                     let _ = step::stage_solve(m, s, d, m.settings.substep);
                 }
                 Stage::Integration => {
-                    let mut s2 = *s;
-                    step::integrate(&mut s2, d, 1e-9);
-                    std::hint::black_box(&s2);
+                    step::integrate(&mut self.next, d, 1e-9);
+                    std::hint::black_box(&self.next);
                 }
                 Stage::Outputs => step::stage_outputs(m, d),
             },
@@ -237,7 +254,6 @@ pub fn stage_costs_with(
     now: &dyn Fn() -> f64,
 ) -> StageCosts {
     let u = vec![excitation; model.num_muscles()];
-    let h = model.settings.substep;
     let mut d = Data::new(model);
     let time = |f: &mut dyn FnMut()| {
         let mut best = f64::INFINITY;
@@ -250,19 +266,6 @@ pub fn stage_costs_with(
         }
         best
     };
-    // Each stage alone, compiled as in the step (`step::on_best_arch`).
-    macro_rules! stage {
-        ($e:expr) => {
-            time(&mut || {
-                step::on_best_arch(
-                    #[inline(always)]
-                    || {
-                        let _ = $e;
-                    },
-                )
-            })
-        };
-    }
     let (mut s, mut sum, mut n) = (*init, StageCosts::default(), 0.0f64);
     for _ in 0..20 {
         for _ in 0..20 {
@@ -270,30 +273,14 @@ pub fn stage_costs_with(
                 break;
             }
         }
-        let state = s;
-        let _ = step::forward(model, &state, &mut d, &u, &VecN::zeros(), h);
-        let st = std::hint::black_box(&state);
-        let mut qf = VecN::zeros();
-        sum.kinematics_us += stage!(step::stage_kinematics(model, st, &mut d));
-        sum.passive_forces_us += stage!(step::stage_passive_forces(model, st, &mut d, &mut qf));
-        sum.muscle_paths_us += stage!(step::stage_muscle_paths(model, st, &mut d));
-        sum.muscle_forces_us += stage!(step::stage_muscle_forces(model, st, &mut d, &u, &mut qf));
-        sum.mass_matrix_us += stage!(step::stage_mass_matrix(model, &mut d));
-        sum.solve_us += stage!(step::stage_solve(model, st, &mut d, h));
-        let mut s2 = state;
-        sum.integration_us += stage!(step::integrate(&mut s2, &d, 1e-9));
-        sum.outputs_us += stage!(step::stage_outputs(model, &mut d));
+        let mut runner = StageRunner::new(model, &s, excitation);
+        for stage in Stage::ALL {
+            *sum.of_mut(stage) += time(&mut || runner.run(stage));
+        }
         n += 1.0;
     }
-    let mean = |v: f64| v / n.max(1.0);
-    StageCosts {
-        kinematics_us: mean(sum.kinematics_us),
-        passive_forces_us: mean(sum.passive_forces_us),
-        muscle_paths_us: mean(sum.muscle_paths_us),
-        muscle_forces_us: mean(sum.muscle_forces_us),
-        mass_matrix_us: mean(sum.mass_matrix_us),
-        solve_us: mean(sum.solve_us),
-        integration_us: mean(sum.integration_us),
-        outputs_us: mean(sum.outputs_us),
+    for stage in Stage::ALL {
+        *sum.of_mut(stage) /= n.max(1.0);
     }
+    sum
 }
