@@ -657,7 +657,7 @@ fn quick_multi_seed_study_reports_the_aggregate() {
         .as_array()
         .unwrap()
         .iter()
-        .find(|c| c["controller"] == "UBG" && c["stage"] == "TwoStep")
+        .find(|c| c["controller"] == "UBG" && c["stage"] == "two-step")
         .unwrap();
     let med = cell["velocity"]["median"].as_f64().unwrap();
     assert!((med - 0.5 * (v[0] + v[1])).abs() < 1e-12, "{med} vs {v:?}");

@@ -290,7 +290,7 @@ pub fn sweep_report(a: ReportArgs) -> Result<()> {
                 "files": files,
                 "tasks": rows,
                 "grid_points": points,
-                "reference": study::reference::choose_reference(&rows, &study::reference::TARGET),
+                "reference": study::reference::choose_reference(&rows, study::reference::target()),
             })
         );
     } else {

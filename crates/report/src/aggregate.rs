@@ -9,16 +9,13 @@
 use crate::error::Result;
 use crate::figures::{e, plot_err, tick};
 use crate::normative::Normative;
-use crate::table3::{study_values, StudyStage, StudyValues};
+use crate::paper::{Paper, Quantity, StudyValues};
 use plotters::prelude::*;
 use rand_chacha::rand_core::{RngCore, SeedableRng};
 use serde::Serialize;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
-
-/// The controllers of the study, in its order.
-pub const CONTROLLERS: [&str; 2] = ["UBG", "TLU"];
 
 /// Where a seed's values for a stage come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -85,8 +82,8 @@ impl SeedStage {
     fn get(&self, q: Quantity) -> f64 {
         match q {
             Quantity::Velocity => self.velocity_mps,
-            Quantity::Frequency => self.step_frequency_hz,
-            Quantity::Length => self.step_length_m,
+            Quantity::StepFrequency => self.step_frequency_hz,
+            Quantity::StepLength => self.step_length_m,
             Quantity::WalkRatio => self.walk_ratio_m_s(),
         }
     }
@@ -110,7 +107,8 @@ pub struct SeedRobustness {
 /// One seed's results of one controller.
 #[derive(Debug, Clone, Default, PartialEq, Serialize)]
 pub struct SeedController {
-    pub stages: BTreeMap<StudyStage, SeedStage>,
+    /// Keyed by stage name ([`crate::ReportStage::name`]).
+    pub stages: BTreeMap<String, SeedStage>,
     pub robustness: Option<SeedRobustness>,
 }
 
@@ -122,8 +120,8 @@ pub struct SeedResult {
 }
 
 impl SeedResult {
-    fn stage(&self, ctrl: &str, st: StudyStage) -> Option<&SeedStage> {
-        self.controllers.get(ctrl).and_then(|c| c.stages.get(&st))
+    fn stage(&self, ctrl: &str, st: &str) -> Option<&SeedStage> {
+        self.controllers.get(ctrl).and_then(|c| c.stages.get(st))
     }
 }
 
@@ -148,106 +146,109 @@ impl Default for AggregateOptions {
     }
 }
 
-/// The survival section of the aggregate (issue 26): per controller and stage how many
-/// seeds' results walk twice their horizon, and per seed how long each walked. Empty when
-/// no result was replayed so.
-pub fn survival_markdown(seeds: &[SeedResult]) -> String {
-    let mut rows = Vec::new();
-    let (mut walk, mut all) = (0, 0);
-    let mut horizon = 0.0f64;
-    for c in controllers_of(seeds) {
-        for st in StudyStage::ALL {
-            let v: Vec<(u64, Survival)> = seeds
+/// A count over seeds per controller and Table III stage: `| controller | stage | k of n |
+/// per seed |` rows for the stages where `of` has a value for some seed (`ok`: whether it
+/// counts, `word`: one seed's entry), the totals, and every value.
+struct Counted<T> {
+    rows: String,
+    k: usize,
+    n: usize,
+    values: Vec<T>,
+}
+
+fn counted<T: Copy>(
+    seeds: &[SeedResult],
+    paper: &Paper,
+    of: impl Fn(&SeedStage) -> Option<T>,
+    ok: impl Fn(&T) -> bool,
+    word: impl Fn(u64, &T) -> String,
+) -> Counted<T> {
+    let mut out = Counted {
+        rows: String::new(),
+        k: 0,
+        n: 0,
+        values: Vec::new(),
+    };
+    for c in controllers_of(seeds, paper) {
+        for st in paper.table3_stages() {
+            let v: Vec<(u64, T)> = seeds
                 .iter()
-                .filter_map(|s| {
-                    let x = s.controllers.get(&c)?.stages.get(&st)?.survival?;
-                    Some((s.seed, x))
-                })
+                .filter_map(|s| Some((s.seed, of(s.stage(&c, &st.name)?)?)))
                 .collect();
             if v.is_empty() {
                 continue;
             }
-            let n = v.iter().filter(|(_, x)| x.survives()).count();
-            walk += n;
-            all += v.len();
-            horizon = v.iter().fold(horizon, |h, (_, x)| h.max(x.horizon_s));
-            let each: Vec<String> = v
-                .iter()
-                .map(|(seed, x)| {
-                    if x.survives() {
-                        format!("{seed}: walks")
-                    } else {
-                        format!("{seed}: falls at {:.1} s", x.duration_s)
-                    }
-                })
-                .collect();
-            rows.push(format!(
-                "| {c} | {} | {n} of {} | {} |\n",
-                st.title(),
+            let k = v.iter().filter(|(_, x)| ok(x)).count();
+            out.k += k;
+            out.n += v.len();
+            let each: Vec<String> = v.iter().map(|(seed, x)| word(*seed, x)).collect();
+            let _ = writeln!(
+                out.rows,
+                "| {c} | {} | {k} of {} | {} |",
+                st.label,
                 v.len(),
                 each.join("; ")
-            ));
+            );
+            out.values.extend(v.into_iter().map(|(_, x)| x));
         }
     }
-    if rows.is_empty() {
+    out
+}
+
+/// The survival section of the aggregate (issue 26): per controller and stage how many
+/// seeds' results walk twice their horizon, and per seed how long each walked. Empty when
+/// no result was replayed so.
+pub fn survival_markdown(seeds: &[SeedResult], paper: &Paper) -> String {
+    let t = counted(
+        seeds,
+        paper,
+        |x| x.survival,
+        Survival::survives,
+        |seed, x| {
+            if x.survives() {
+                format!("{seed}: walks")
+            } else {
+                format!("{seed}: falls at {:.1} s", x.duration_s)
+            }
+        },
+    );
+    if t.rows.is_empty() {
         return String::new();
     }
+    let horizon = t.values.iter().fold(0.0f64, |h, x| h.max(x.horizon_s));
     format!(
         "\n## Survival to twice the horizon\n\nEvery published result replayed to {horizon:.0} s, \
          twice the optimization horizon (issue 26: a fall after the horizon costs nothing). \
-         **{walk} of {all}** walk the whole replay.\n\n| Controller | Stage | walk {horizon:.0} s | per seed |\n\
+         **{} of {}** walk the whole replay.\n\n| Controller | Stage | walk {horizon:.0} s | per seed |\n\
          |---|---|---|---|\n{}",
-        rows.concat()
+        t.k, t.n, t.rows
     )
 }
 
 /// The robustness section of the aggregate (issue 26): per controller and stage how many
 /// seeds' published results walk twice their horizon in at least `MIN_PERTURBED` of their
 /// ±0.1 % perturbed copies, and per seed the count. Empty when none was recorded.
-pub fn robustness_markdown(seeds: &[SeedResult]) -> String {
-    let mut rows = Vec::new();
-    let (mut robust, mut all) = (0, 0);
-    let mut copies = 0;
-    for c in controllers_of(seeds) {
-        for st in StudyStage::ALL {
-            let v: Vec<(u64, [usize; 2])> = seeds
-                .iter()
-                .filter_map(|s| {
-                    let x = s.controllers.get(&c)?.stages.get(&st)?;
-                    Some((s.seed, x.perturbed?))
-                })
-                .collect();
-            if v.is_empty() {
-                continue;
-            }
-            let n = v.iter().filter(|(_, p)| p[0] >= MIN_PERTURBED).count();
-            robust += n;
-            all += v.len();
-            copies = v.iter().fold(copies, |m, (_, p)| m.max(p[1]));
-            let each: Vec<String> = v
-                .iter()
-                .map(|(seed, p)| format!("{seed}: {}/{}", p[0], p[1]))
-                .collect();
-            rows.push(format!(
-                "| {c} | {} | {n} of {} | {} |\n",
-                st.title(),
-                v.len(),
-                each.join("; ")
-            ));
-        }
-    }
-    if rows.is_empty() {
+pub fn robustness_markdown(seeds: &[SeedResult], paper: &Paper) -> String {
+    let t = counted(
+        seeds,
+        paper,
+        |x| x.perturbed,
+        |p| p[0] >= MIN_PERTURBED,
+        |seed, p| format!("{seed}: {}/{}", p[0], p[1]),
+    );
+    if t.rows.is_empty() {
         return String::new();
     }
+    let copies = t.values.iter().fold(0, |m, p| m.max(p[1]));
     format!(
         "\n## Robustness: perturbed copies\n\nEvery published result's {copies} copies with \
          every parameter ×(1 ± 0.001) (sign per parameter from a seeded generator, the same \
          copies for every result) replayed to twice the horizon; robust: ≥ {MIN_PERTURBED} of \
          {copies} walk it (issue 26, the study's §3.7.4 rule applied to the velocity steps, \
          part of their selection; recorded for the two-step solutions, whose selection is the \
-         switch-time rule). **{robust} of {all}** robust.\n\n| Controller | Stage | \
+         switch-time rule). **{} of {}** robust.\n\n| Controller | Stage | \
          robust | copies walking, per seed |\n|---|---|---|---|\n{}",
-        rows.concat()
+        t.k, t.n, t.rows
     )
 }
 
@@ -258,32 +259,33 @@ pub const MIN_PERTURBED: usize = 16;
 /// within 0.005 m/s).
 pub const NESTED_TOLERANCE_MPS: f64 = 0.005;
 
-/// The nested-steps section (issue 26): per controller, the comparisons step k + 1 against
-/// step k (k = 1, 2) in every seed, by the whole replay's velocity, and those below by more
-/// than `tol` [m/s]. Empty when no replay velocity was recorded.
-pub fn nested_markdown(seeds: &[SeedResult], tol: f64) -> String {
-    use StudyStage::*;
+/// The nested-steps section (issue 26): per controller, the comparisons of each stage with
+/// the stage it is nested in ([`crate::ReportStage::nested_in`]: step k + 1 against step k)
+/// in every seed, by the whole replay's velocity, and those below by more than `tol` [m/s].
+/// Empty when no replay velocity was recorded.
+pub fn nested_markdown(seeds: &[SeedResult], tol: f64, paper: &Paper) -> String {
+    let pairs: Vec<(&str, &str, &str)> = paper
+        .stages
+        .iter()
+        .filter_map(|b| Some((b.nested_in.as_deref()?, b.name.as_str(), b.short.as_str())))
+        .collect();
     let mut rows = Vec::new();
     let (mut failed, mut all) = (0, 0);
-    for c in controllers_of(seeds) {
+    for c in controllers_of(seeds, paper) {
         let mut n = 0;
         let mut below = Vec::new();
         for s in seeds {
             let Some(sc) = s.controllers.get(&c) else {
                 continue;
             };
-            for (a, b, k) in [(Step1, Step2, 2), (Step2, Step3, 3)] {
-                let v = |st| {
-                    sc.stages
-                        .get(&st)
-                        .and_then(|x: &SeedStage| x.replay_velocity_mps)
-                };
+            for &(a, b, short) in &pairs {
+                let v = |st: &str| sc.stages.get(st).and_then(|x| x.replay_velocity_mps);
                 let (Some(va), Some(vb)) = (v(a), v(b)) else {
                     continue;
                 };
                 n += 1;
                 if vb < va - tol {
-                    below.push(format!("seed {} step {k} {:+.3}", s.seed, vb - va));
+                    below.push(format!("seed {} {short} {:+.3}", s.seed, vb - va));
                 }
             }
         }
@@ -384,26 +386,23 @@ pub fn bootstrap_median_ci(
     Some((q((1.0 - level) / 2.0), q((1.0 + level) / 2.0)))
 }
 
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Quantity {
-    Velocity,
-    Frequency,
-    Length,
-    WalkRatio,
-}
-
 const QUANTITIES: [(Quantity, &str, &str, &str); 4] = [
     (Quantity::Velocity, "walking_speed", "Gait velocity", "m/s"),
-    (Quantity::Frequency, "step_frequency", "Step freq.", "Hz"),
-    (Quantity::Length, "step_length", "Step length", "m"),
+    (
+        Quantity::StepFrequency,
+        "step_frequency",
+        "Step freq.",
+        "Hz",
+    ),
+    (Quantity::StepLength, "step_length", "Step length", "m"),
     (Quantity::WalkRatio, "walk_ratio", "Walk ratio", "m·s"),
 ];
 
 fn study_of(s: &StudyValues, q: Quantity) -> f64 {
     match q {
         Quantity::Velocity => s.velocity_mps,
-        Quantity::Frequency => s.step_frequency_hz,
-        Quantity::Length => s.step_length_m,
+        Quantity::StepFrequency => s.step_frequency_hz,
+        Quantity::StepLength => s.step_length_m,
         Quantity::WalkRatio => s.step_length_m / s.step_frequency_hz,
     }
 }
@@ -412,7 +411,8 @@ fn study_of(s: &StudyValues, q: Quantity) -> f64 {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct CellRow {
     pub controller: String,
-    pub stage: StudyStage,
+    /// Stage name.
+    pub stage: String,
     /// Seeds with this stage, and their seeds.
     pub seeds: Vec<u64>,
     /// Velocity [m/s], step frequency [Hz], step length [m], walk ratio [m·s].
@@ -437,7 +437,8 @@ pub struct CellRow {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct GainRow {
     pub controller: String,
-    pub stage: StudyStage,
+    /// Stage name.
+    pub stage: String,
     /// Per seed with both stages: (seed, step velocity − two-step velocity [m/s]).
     pub gains: Vec<(u64, f64)>,
     pub stats: Option<Stats>,
@@ -481,78 +482,32 @@ pub struct Aggregate {
     pub normal_ranges: [(f64, f64); 3],
 }
 
-fn controllers_of(seeds: &[SeedResult]) -> Vec<String> {
+/// The seeds' controllers in the paper's order, then the others by name.
+fn controllers_of(seeds: &[SeedResult], paper: &Paper) -> Vec<String> {
     let mut cs: Vec<String> = seeds
         .iter()
         .flat_map(|s| s.controllers.keys().cloned())
         .collect();
-    cs.sort_by_key(|c| {
-        (
-            CONTROLLERS.iter().position(|x| x == c).unwrap_or(9),
-            c.clone(),
-        )
-    });
+    let rank = |c: &String| {
+        paper
+            .controllers
+            .iter()
+            .position(|x| x == c)
+            .unwrap_or(usize::MAX)
+    };
+    cs.sort_by_key(|c| (rank(c), c.clone()));
     cs.dedup();
     cs
 }
 
-/// The stage pairs a claim compares, and its test.
-type ClaimTest = fn(&SeedResult) -> Option<bool>;
-
-fn rel(a: f64, b: f64) -> f64 {
-    (a - b) / b
-}
-
-/// The three claims of the study (§4–5) as per-seed tests; None: a stage is missing.
-fn claims() -> Vec<(&'static str, ClaimTest)> {
-    use StudyStage::*;
-    vec![
-        ("TLU step-1 velocity > UBG step-3 velocity", |s| {
-            Some(s.stage("TLU", Step1)?.velocity_mps > s.stage("UBG", Step3)?.velocity_mps)
-        }),
-        (
-            "TLU step-1 gain > UBG step-3 gain (over each one's two-step solution)",
-            |s| {
-                let t = s.stage("TLU", Step1)?.velocity_mps - s.stage("TLU", TwoStep)?.velocity_mps;
-                let u = s.stage("UBG", Step3)?.velocity_mps - s.stage("UBG", TwoStep)?.velocity_mps;
-                Some(t > u)
-            },
-        ),
-        (
-            "TLU raises both step frequency and step length (step 3 vs two-step) while UBG mostly \
-             lengthens the step (relative length gain > relative frequency gain)",
-            |s| {
-                let (t0, t3) = (s.stage("TLU", TwoStep)?, s.stage("TLU", Step3)?);
-                let (u0, u3) = (s.stage("UBG", TwoStep)?, s.stage("UBG", Step3)?);
-                let tlu = t3.step_frequency_hz > t0.step_frequency_hz
-                    && t3.step_length_m > t0.step_length_m;
-                let ubg = rel(u3.step_length_m, u0.step_length_m)
-                    > rel(u3.step_frequency_hz, u0.step_frequency_hz);
-                Some(tlu && ubg)
-            },
-        ),
-        (
-            "  of which: TLU raises both step frequency and step length",
-            |s| {
-                let (t0, t3) = (s.stage("TLU", TwoStep)?, s.stage("TLU", Step3)?);
-                Some(
-                    t3.step_frequency_hz > t0.step_frequency_hz
-                        && t3.step_length_m > t0.step_length_m,
-                )
-            },
-        ),
-        ("  of which: UBG mostly lengthens the step", |s| {
-            let (u0, u3) = (s.stage("UBG", TwoStep)?, s.stage("UBG", Step3)?);
-            Some(
-                rel(u3.step_length_m, u0.step_length_m)
-                    > rel(u3.step_frequency_hz, u0.step_frequency_hz),
-            )
-        }),
-    ]
-}
-
-/// Aggregates the seeds (sorted by seed in the result).
-pub fn aggregate(seeds: &[SeedResult], norm: &Normative, opts: &AggregateOptions) -> Aggregate {
+/// Aggregates the seeds (sorted by seed in the result): a cell per controller and Table III
+/// stage of `paper`, the gains over its `gains_over` stage, its claims.
+pub fn aggregate(
+    seeds: &[SeedResult],
+    norm: &Normative,
+    opts: &AggregateOptions,
+    paper: &Paper,
+) -> Aggregate {
     let mut seeds: Vec<SeedResult> = seeds.to_vec();
     seeds.sort_by_key(|s| s.seed);
     let range = |q: &str| {
@@ -567,8 +522,8 @@ pub fn aggregate(seeds: &[SeedResult], norm: &Normative, opts: &AggregateOptions
     let inside = |x: f64, (a, b): (f64, f64)| x >= a && x <= b;
     let mut cells = Vec::new();
     let mut gains = Vec::new();
-    for c in controllers_of(&seeds) {
-        for st in StudyStage::ALL {
+    for c in controllers_of(&seeds, paper) {
+        for st in paper.table3_stages().map(|s| s.name.as_str()) {
             let have: Vec<(u64, &SeedStage)> = seeds
                 .iter()
                 .filter_map(|s| s.stage(&c, st).map(|x| (s.seed, x)))
@@ -576,11 +531,11 @@ pub fn aggregate(seeds: &[SeedResult], norm: &Normative, opts: &AggregateOptions
             let q = |q: Quantity| stats(&have.iter().map(|(_, x)| x.get(q)).collect::<Vec<_>>());
             cells.push(CellRow {
                 controller: c.clone(),
-                stage: st,
+                stage: st.to_string(),
                 seeds: have.iter().map(|(s, _)| *s).collect(),
                 velocity: q(Quantity::Velocity),
-                step_frequency: q(Quantity::Frequency),
-                step_length: q(Quantity::Length),
+                step_frequency: q(Quantity::StepFrequency),
+                step_length: q(Quantity::StepLength),
                 walk_ratio: q(Quantity::WalkRatio),
                 in_normal_ranges: have
                     .iter()
@@ -601,28 +556,28 @@ pub fn aggregate(seeds: &[SeedResult], norm: &Normative, opts: &AggregateOptions
                     .iter()
                     .filter(|(_, x)| x.source == Source::Trace)
                     .count(),
-                study: study_values(&c, stage_key(st)),
+                study: paper.published(&c, st).cloned(),
             });
-            if st == StudyStage::TwoStep {
+            let Some(base) = paper.gains_over.as_deref().filter(|b| *b != st) else {
                 continue;
-            }
+            };
             let g: Vec<(u64, f64)> = seeds
                 .iter()
                 .filter_map(|s| {
                     Some((
                         s.seed,
-                        s.stage(&c, st)?.velocity_mps
-                            - s.stage(&c, StudyStage::TwoStep)?.velocity_mps,
+                        s.stage(&c, st)?.velocity_mps - s.stage(&c, base)?.velocity_mps,
                     ))
                 })
                 .collect();
             let gv: Vec<f64> = g.iter().map(|x| x.1).collect();
-            let study = study_values(&c, stage_key(st))
-                .zip(study_values(&c, stage_key(StudyStage::TwoStep)))
+            let study = paper
+                .published(&c, st)
+                .zip(paper.published(&c, base))
                 .map(|(a, b)| a.velocity_mps - b.velocity_mps);
             gains.push(GainRow {
                 controller: c.clone(),
-                stage: st,
+                stage: st.to_string(),
                 stats: stats(&gv),
                 ci95: bootstrap_median_ci(&gv, opts.resamples, opts.seed, 0.95),
                 gains: g,
@@ -632,19 +587,26 @@ pub fn aggregate(seeds: &[SeedResult], norm: &Normative, opts: &AggregateOptions
     }
     let both: Vec<&SeedResult> = seeds
         .iter()
-        .filter(|s| CONTROLLERS.iter().all(|c| s.controllers.contains_key(*c)))
+        .filter(|s| {
+            paper
+                .controllers
+                .iter()
+                .all(|c| s.controllers.contains_key(c))
+        })
         .collect();
-    let claims = claims()
-        .into_iter()
-        .map(|(text, test)| {
+    let claims = paper
+        .claims
+        .iter()
+        .map(|spec| {
             let mut c = Claim {
-                text: text.to_string(),
+                text: spec.text.clone(),
                 holds: vec![],
                 fails: vec![],
                 missing: vec![],
             };
             for s in &both {
-                match test(s) {
+                let value = |c: &str, st: &str, q| s.stage(c, st).map(|x| x.get(q));
+                match spec.test(&value) {
                     Some(true) => c.holds.push(s.seed),
                     Some(false) => c.fails.push(s.seed),
                     None => c.missing.push(s.seed),
@@ -660,17 +622,6 @@ pub fn aggregate(seeds: &[SeedResult], norm: &Normative, opts: &AggregateOptions
         claims,
         options: opts.clone(),
         normal_ranges: ranges,
-    }
-}
-
-/// The stage word [`study_values`] understands.
-fn stage_key(st: StudyStage) -> &'static str {
-    match st {
-        StudyStage::Reflex => "reflex",
-        StudyStage::TwoStep => "two-step",
-        StudyStage::Step1 => "step1",
-        StudyStage::Step2 => "step2",
-        StudyStage::Step3 => "step3",
     }
 }
 
@@ -693,18 +644,8 @@ fn seed_list(v: &[u64]) -> String {
     }
 }
 
-fn short(st: StudyStage) -> &'static str {
-    match st {
-        StudyStage::Reflex => "reflex",
-        StudyStage::TwoStep => "two-step",
-        StudyStage::Step1 => "step 1",
-        StudyStage::Step2 => "step 2",
-        StudyStage::Step3 => "step 3",
-    }
-}
-
 /// The Markdown of `table3-seeds.md`.
-pub fn markdown(a: &Aggregate, seeds: &[SeedResult]) -> String {
+pub fn markdown(a: &Aggregate, seeds: &[SeedResult], paper: &Paper) -> String {
     let mut md = String::new();
     let n_trace: usize = a.cells.iter().map(|c| c.from_trace).sum();
     let n_all: usize = a.cells.iter().map(|c| c.seeds.len()).sum();
@@ -743,17 +684,17 @@ pub fn markdown(a: &Aggregate, seeds: &[SeedResult]) -> String {
             md,
             "| {} | {} | {} |",
             c.controller,
-            c.stage.title(),
+            paper.title(&c.stage),
             c.seeds.len()
         );
         for (q, _, _, _) in QUANTITIES {
             let s = match q {
                 Quantity::Velocity => c.velocity,
-                Quantity::Frequency => c.step_frequency,
-                Quantity::Length => c.step_length,
+                Quantity::StepFrequency => c.step_frequency,
+                Quantity::StepLength => c.step_length,
                 Quantity::WalkRatio => c.walk_ratio,
             };
-            let study = c.study.map_or("—".into(), |v| f2(study_of(&v, q)));
+            let study = c.study.as_ref().map_or("—".into(), |v| f2(study_of(v, q)));
             match s {
                 Some(s) => {
                     let _ = write!(
@@ -800,7 +741,9 @@ pub fn markdown(a: &Aggregate, seeds: &[SeedResult]) -> String {
             md,
             "| {} | {} | {} | {med} | {} | {range} | {} |",
             g.controller,
-            short(g.stage),
+            paper
+                .named(&g.stage)
+                .map_or(g.stage.as_str(), |s| s.short.as_str()),
             g.gains.len(),
             g.ci95
                 .map_or("—".into(), |(lo, hi)| format!("{lo:+.3} to {hi:+.3}")),
@@ -836,15 +779,21 @@ pub fn markdown(a: &Aggregate, seeds: &[SeedResult]) -> String {
                  *CPG INVALID* / *valid* (the rule's verdict). Robustness: switch times that walk \
                  (of those tried), the chosen generation of the full run, and why.\n\n",
     );
-    md.push_str("| Seed | Controller | two-step | step 1 | step 2 | step 3 | robustness | chosen generation | reason |\n|---|---|---|---|---|---|---|---|---|\n");
+    md.push_str("| Seed | Controller |");
+    for st in paper.table3_stages() {
+        let _ = write!(md, " {} |", st.short);
+    }
+    md.push_str(" robustness | chosen generation | reason |\n|---|---|");
+    md.push_str(&"---|".repeat(paper.table3_stages().count()));
+    md.push_str("---|---|---|\n");
     let mut seeds: Vec<&SeedResult> = seeds.iter().collect();
     seeds.sort_by_key(|s| s.seed);
     for s in seeds {
-        for c in controllers_of(std::slice::from_ref(s)) {
+        for c in controllers_of(std::slice::from_ref(s), paper) {
             let sc = &s.controllers[&c];
             let _ = write!(md, "| {} | {} |", s.seed, c);
-            for st in StudyStage::ALL {
-                match sc.stages.get(&st) {
+            for st in paper.table3_stages() {
+                match sc.stages.get(&st.name) {
                     None => md.push_str(" missing |"),
                     Some(x) => {
                         let mut notes = Vec::new();
@@ -919,8 +868,8 @@ pub fn csv(a: &Aggregate) -> String {
         for (i, (q, name, _, unit)) in QUANTITIES.iter().enumerate() {
             let st = match q {
                 Quantity::Velocity => c.velocity,
-                Quantity::Frequency => c.step_frequency,
-                Quantity::Length => c.step_length,
+                Quantity::StepFrequency => c.step_frequency,
+                Quantity::StepLength => c.step_length,
                 Quantity::WalkRatio => c.walk_ratio,
             };
             let (lo, hi) = a
@@ -933,14 +882,16 @@ pub fn csv(a: &Aggregate) -> String {
                 s,
                 "{},{},{},{},{},{},{},{},,,{},{},{},{},{},{},{},{}",
                 c.controller,
-                stage_key(c.stage),
+                c.stage,
                 name,
                 unit.replace('·', "*"),
                 c.seeds.len(),
                 st.map_or(String::new(), |x| csv_num(x.median)),
                 st.map_or(String::new(), |x| csv_num(x.min)),
                 st.map_or(String::new(), |x| csv_num(x.max)),
-                c.study.map_or(String::new(), |v| csv_num(study_of(&v, *q))),
+                c.study
+                    .as_ref()
+                    .map_or(String::new(), |v| csv_num(study_of(v, *q))),
                 lo,
                 hi,
                 c.in_normal_ranges,
@@ -956,7 +907,7 @@ pub fn csv(a: &Aggregate) -> String {
             s,
             "{},{},velocity_gain,m/s,{},{},{},{},{},{},{},,,,,,,",
             g.controller,
-            stage_key(g.stage),
+            g.stage,
             g.gains.len(),
             g.stats.map_or(String::new(), |x| csv_num(x.median)),
             g.stats.map_or(String::new(), |x| csv_num(x.min)),
@@ -969,8 +920,9 @@ pub fn csv(a: &Aggregate) -> String {
     s
 }
 
-/// `table3-seeds-per-seed.csv`: one line per seed, controller and stage.
-pub fn per_seed_csv(seeds: &[SeedResult]) -> String {
+/// `table3-seeds-per-seed.csv`: one line per seed, controller and stage (in the paper's
+/// stage order, others after by name).
+pub fn per_seed_csv(seeds: &[SeedResult], paper: &Paper) -> String {
     let mut s = String::from(
         "seed,controller,stage,velocity_mps,step_frequency_hz,step_length_m,walk_ratio_m_s,source,fell,cpg_valid,nested_ok,attempts,robustness_walking,robustness_of,chosen_generation\n",
     );
@@ -979,14 +931,22 @@ pub fn per_seed_csv(seeds: &[SeedResult]) -> String {
     let o = |x: Option<String>| x.unwrap_or_default();
     for sr in v {
         for (c, sc) in &sr.controllers {
-            for (st, x) in &sc.stages {
+            let mut stages: Vec<(&String, &SeedStage)> = sc.stages.iter().collect();
+            stages.sort_by_key(|(st, _)| {
+                paper
+                    .stages
+                    .iter()
+                    .position(|p| &p.name == *st)
+                    .unwrap_or(usize::MAX)
+            });
+            for (st, x) in stages {
                 let r = sc.robustness.as_ref();
                 let _ = writeln!(
                     s,
                     "{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
                     sr.seed,
                     c,
-                    stage_key(*st),
+                    st,
                     csv_num(x.velocity_mps),
                     csv_num(x.step_frequency_hz),
                     csv_num(x.step_length_m),
@@ -1030,9 +990,17 @@ fn colour(c: &str, i: usize) -> RGBColor {
 /// `fig-seeds-velocity.svg`: one dot per seed, velocity by stage, one colour per controller
 /// (side by side within a stage), over the shaded normal band, the study's values as bars.
 /// A seed whose result fell or failed its nested check is a hollow dot.
-pub fn write_velocity_figure(path: &Path, a: &Aggregate, seeds: &[SeedResult]) -> Result<()> {
+pub fn write_velocity_figure(
+    path: &Path,
+    a: &Aggregate,
+    seeds: &[SeedResult],
+    paper: &Paper,
+) -> Result<()> {
     let err = plot_err(path);
-    let ctrls = controllers_of(seeds);
+    let ctrls = controllers_of(seeds, paper);
+    let stages: Vec<&crate::ReportStage> = paper.table3_stages().collect();
+    // The stage slots span -0.5 .. stages − 0.5.
+    let right = stages.len() as f64 - 0.5;
     let nc = ctrls.len().max(1);
     let band = a.normal_ranges[0];
     let mut vals: Vec<f64> = seeds
@@ -1041,7 +1009,13 @@ pub fn write_velocity_figure(path: &Path, a: &Aggregate, seeds: &[SeedResult]) -
         .map(|x| x.velocity_mps)
         .filter(|v| v.is_finite())
         .collect();
-    vals.extend(crate::table3::STUDY_TABLE3.iter().map(|r| r.velocity_mps));
+    vals.extend(
+        paper
+            .published
+            .iter()
+            .filter(|r| paper.named(&r.stage).is_some_and(|s| s.table3))
+            .map(|r| r.velocity_mps),
+    );
     if band.0.is_finite() {
         vals.extend([band.0, band.1]);
     }
@@ -1068,7 +1042,7 @@ pub fn write_velocity_figure(path: &Path, a: &Aggregate, seeds: &[SeedResult]) -
             .margin(20)
             .x_label_area_size(50)
             .y_label_area_size(70)
-            .build_cartesian_2d(-0.5f64..3.5f64, ylo..yhi)
+            .build_cartesian_2d(-0.5f64..right, ylo..yhi)
             .map_err(e)
             .map_err(&err)?;
         chart
@@ -1084,7 +1058,7 @@ pub fn write_velocity_figure(path: &Path, a: &Aggregate, seeds: &[SeedResult]) -
         if band.0.is_finite() {
             chart
                 .draw_series(std::iter::once(Rectangle::new(
-                    [(-0.5, band.0), (3.5, band.1)],
+                    [(-0.5, band.0), (right, band.1)],
                     RGBColor(120, 190, 120).mix(0.18).filled(),
                 )))
                 .map_err(e)
@@ -1100,11 +1074,11 @@ pub fn write_velocity_figure(path: &Path, a: &Aggregate, seeds: &[SeedResult]) -
                     )
                 });
         }
-        for (si, st) in StudyStage::ALL.iter().enumerate() {
+        for (si, st) in stages.iter().enumerate() {
             // Stage name under the slot.
             let (px, py) = chart.backend_coord(&(si as f64, ylo));
             root.draw(&Text::new(
-                short(*st).to_string(),
+                st.short.clone(),
                 (px - 28, py + 12),
                 ("sans-serif", 16).into_font(),
             ))
@@ -1115,8 +1089,9 @@ pub fn write_velocity_figure(path: &Path, a: &Aggregate, seeds: &[SeedResult]) -
             let col = colour(c, ci);
             let mut filled = Vec::new();
             let mut hollow = Vec::new();
-            for (si, st) in StudyStage::ALL.iter().enumerate() {
-                let have: Vec<&SeedStage> = seeds.iter().filter_map(|s| s.stage(c, *st)).collect();
+            for (si, st) in stages.iter().enumerate() {
+                let have: Vec<&SeedStage> =
+                    seeds.iter().filter_map(|s| s.stage(c, &st.name)).collect();
                 let m = have.len().max(1);
                 for (k, x) in have.iter().enumerate() {
                     // Spread the seeds across the controller's slot (deterministic).
@@ -1152,11 +1127,13 @@ pub fn write_velocity_figure(path: &Path, a: &Aggregate, seeds: &[SeedResult]) -
                 .map_err(e)
                 .map_err(&err)?;
             // The study's published value: a black-edged bar across the controller's slot.
-            let bars: Vec<(f64, f64)> = StudyStage::ALL
+            let bars: Vec<(f64, f64)> = stages
                 .iter()
                 .enumerate()
                 .filter_map(|(si, st)| {
-                    study_values(c, stage_key(*st)).map(|v| (x_of(si, ci), v.velocity_mps))
+                    paper
+                        .published(c, &st.name)
+                        .map(|v| (x_of(si, ci), v.velocity_mps))
                 })
                 .collect();
             chart
@@ -1205,11 +1182,13 @@ pub struct AggregateFiles {
 }
 
 /// Writes `table3-seeds.md`, `table3-seeds.csv`, `table3-seeds-per-seed.csv` and
-/// `fig-seeds-velocity.svg` into `out_dir` (each atomically), with the bundled normal ranges.
+/// `fig-seeds-velocity.svg` into `out_dir` (each atomically), with the bundled normal ranges,
+/// the stages and claims of `paper`.
 pub fn write_aggregate(
     seeds: &[SeedResult],
     out_dir: &Path,
     opts: &AggregateOptions,
+    paper: &Paper,
 ) -> Result<AggregateFiles> {
     if seeds.is_empty() {
         return Err(crate::ReportError::BadTrace {
@@ -1218,7 +1197,7 @@ pub fn write_aggregate(
         });
     }
     let norm = Normative::bundled()?;
-    let a = aggregate(seeds, &norm, opts);
+    let a = aggregate(seeds, &norm, opts, paper);
     std::fs::create_dir_all(out_dir).map_err(crate::error::io_err(out_dir))?;
     let f = AggregateFiles {
         table_md: out_dir.join("table3-seeds.md"),
@@ -1227,25 +1206,46 @@ pub fn write_aggregate(
         figure: out_dir.join("fig-seeds-velocity.svg"),
         aggregate: a,
     };
-    let mut md = markdown(&f.aggregate, seeds);
+    let mut md = markdown(&f.aggregate, seeds, paper);
     if let Some(w) = &opts.window {
         let title = "# Table III over seeds\n\n";
         md = md.replacen(title, &format!("{title}**Window:** {w}\n\n"), 1);
     }
-    md.push_str(&survival_markdown(seeds));
-    md.push_str(&robustness_markdown(seeds));
-    md.push_str(&nested_markdown(seeds, NESTED_TOLERANCE_MPS));
+    md.push_str(&survival_markdown(seeds, paper));
+    md.push_str(&robustness_markdown(seeds, paper));
+    md.push_str(&nested_markdown(seeds, NESTED_TOLERANCE_MPS, paper));
     crate::error::write_atomic(&f.table_md, md.as_bytes())?;
     crate::error::write_atomic(&f.table_csv, csv(&f.aggregate).as_bytes())?;
-    crate::error::write_atomic(&f.per_seed_csv, per_seed_csv(seeds).as_bytes())?;
-    write_velocity_figure(&f.figure, &f.aggregate, seeds)?;
+    crate::error::write_atomic(&f.per_seed_csv, per_seed_csv(seeds, paper).as_bytes())?;
+    write_velocity_figure(&f.figure, &f.aggregate, seeds, paper)?;
     Ok(f)
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use StudyStage::*;
+
+    const TWO_STEP: &str = "two-step";
+    const STEP1: &str = "step1";
+    const STEP2: &str = "step2";
+    const STEP3: &str = "step3";
+
+    /// The study's own data (`models/study/paper.json`), with the nesting of its steps.
+    fn paper() -> Paper {
+        let mut p = Paper::from_json(
+            include_str!("../../../models/study/paper.json"),
+            "paper.json",
+        )
+        .unwrap();
+        for (st, n) in [(STEP2, STEP1), (STEP3, STEP2)] {
+            p.stages
+                .iter_mut()
+                .find(|s| s.name == st)
+                .unwrap()
+                .nested_in = Some(n.into());
+        }
+        p
+    }
 
     fn st(v: f64, f: f64) -> SeedStage {
         SeedStage {
@@ -1263,9 +1263,12 @@ mod tests {
         }
     }
 
-    fn ctrl(stages: &[(StudyStage, SeedStage)]) -> SeedController {
+    fn ctrl(stages: &[(&str, SeedStage)]) -> SeedController {
         SeedController {
-            stages: stages.iter().cloned().collect(),
+            stages: stages
+                .iter()
+                .map(|(st, x)| (st.to_string(), x.clone()))
+                .collect(),
             robustness: Some(SeedRobustness {
                 walking: Some(7),
                 of: 10,
@@ -1292,16 +1295,16 @@ mod tests {
         s.push(both(
             1,
             ctrl(&[
-                (TwoStep, st(1.00, 1.60)),
-                (Step1, st(1.05, 1.60)),
-                (Step2, st(1.10, 1.60)),
-                (Step3, st(1.20, 1.60)),
+                (TWO_STEP, st(1.00, 1.60)),
+                (STEP1, st(1.05, 1.60)),
+                (STEP2, st(1.10, 1.60)),
+                (STEP3, st(1.20, 1.60)),
             ]),
             ctrl(&[
-                (TwoStep, st(0.98, 1.70)),
-                (Step1, st(1.30, 1.80)),
-                (Step2, st(1.40, 1.85)),
-                (Step3, st(1.50, 1.90)),
+                (TWO_STEP, st(0.98, 1.70)),
+                (STEP1, st(1.30, 1.80)),
+                (STEP2, st(1.40, 1.85)),
+                (STEP3, st(1.50, 1.90)),
             ]),
         ));
         // Seed 2. UBG 1.10 → 1.40 (+0.30) with frequency rising more than length;
@@ -1314,16 +1317,16 @@ mod tests {
         s.push(both(
             2,
             ctrl(&[
-                (TwoStep, st(1.10, 1.60)),
-                (Step1, st(1.20, 1.60)),
-                (Step2, st(1.45, 1.70)),
-                (Step3, u3),
+                (TWO_STEP, st(1.10, 1.60)),
+                (STEP1, st(1.20, 1.60)),
+                (STEP2, st(1.45, 1.70)),
+                (STEP3, u3),
             ]),
             ctrl(&[
-                (TwoStep, t0),
-                (Step1, st(1.05, 1.40)),
-                (Step2, st(1.10, 1.40)),
-                (Step3, st(1.20, 1.25)),
+                (TWO_STEP, t0),
+                (STEP1, st(1.05, 1.40)),
+                (STEP2, st(1.10, 1.40)),
+                (STEP3, st(1.20, 1.25)),
             ]),
         ));
         // Seed 3: TLU step 1 (1.25) > UBG step 3 (1.15); gains +0.45 vs +0.25; no TLU step 3.
@@ -1332,12 +1335,12 @@ mod tests {
         s.push(both(
             3,
             ctrl(&[
-                (TwoStep, st(0.90, 1.60)),
-                (Step1, st(1.00, 1.60)),
-                (Step2, st(1.05, 1.60)),
-                (Step3, st(1.15, 1.60)),
+                (TWO_STEP, st(0.90, 1.60)),
+                (STEP1, st(1.00, 1.60)),
+                (STEP2, st(1.05, 1.60)),
+                (STEP3, st(1.15, 1.60)),
             ]),
-            ctrl(&[(TwoStep, st(0.80, 1.70)), (Step1, t1)]),
+            ctrl(&[(TWO_STEP, st(0.80, 1.70)), (STEP1, t1)]),
         ));
         let mut u_fell = st(1.25, 1.60);
         u_fell.fell = true;
@@ -1345,7 +1348,7 @@ mod tests {
             seed: 4,
             controllers: [(
                 "UBG".to_string(),
-                ctrl(&[(TwoStep, st(1.20, 1.60)), (Step1, u_fell)]),
+                ctrl(&[(TWO_STEP, st(1.20, 1.60)), (STEP1, u_fell)]),
             )]
             .into_iter()
             .collect(),
@@ -1358,10 +1361,11 @@ mod tests {
             &fixture(),
             &Normative::bundled().unwrap(),
             &AggregateOptions::default(),
+            &paper(),
         )
     }
 
-    fn cell<'a>(a: &'a Aggregate, c: &str, s: StudyStage) -> &'a CellRow {
+    fn cell<'a>(a: &'a Aggregate, c: &str, s: &str) -> &'a CellRow {
         a.cells
             .iter()
             .find(|r| r.controller == c && r.stage == s)
@@ -1375,7 +1379,7 @@ mod tests {
         assert_eq!(median(&[f64::NAN, 5.0]), Some(5.0));
         assert_eq!(median(&[]), None);
         let a = agg();
-        let u0 = cell(&a, "UBG", TwoStep);
+        let u0 = cell(&a, "UBG", TWO_STEP);
         // 1.00, 1.10, 0.90, 1.20.
         assert_eq!(u0.seeds, [1, 2, 3, 4]);
         let v = u0.velocity.unwrap();
@@ -1387,8 +1391,8 @@ mod tests {
         let wr = u0.walk_ratio.unwrap();
         assert!((wr.max - 1.20 / 1.60 / 1.60).abs() < 1e-12);
         // A missing stage: TLU step 3 has seeds 1, 2 only; UBG step 2 lacks seed 4.
-        assert_eq!(cell(&a, "TLU", Step3).seeds, [1, 2]);
-        assert_eq!(cell(&a, "UBG", Step2).seeds, [1, 2, 3]);
+        assert_eq!(cell(&a, "TLU", STEP3).seeds, [1, 2]);
+        assert_eq!(cell(&a, "UBG", STEP2).seeds, [1, 2, 3]);
         assert_eq!(a.seeds, [1, 2, 3, 4]);
     }
 
@@ -1396,27 +1400,27 @@ mod tests {
     fn normal_ranges_failures_and_sources_are_counted() {
         let a = agg();
         // UBG two-step: 0.90–1.20 m/s at 1.60 Hz, L 0.56–0.75; 0.90 m/s is below 0.92.
-        let u0 = cell(&a, "UBG", TwoStep);
+        let u0 = cell(&a, "UBG", TWO_STEP);
         assert_eq!(
             u0.in_normal_ranges, 3,
             "seed 3 (0.90 m/s) is below the range"
         );
         // TLU two-step: seed 1 inside (0.98 m/s, 1.70 Hz, 0.576 m); seed 2 at 1.30 Hz below
         // 1.50; seed 3 at 0.80 m/s below.
-        let t0 = cell(&a, "TLU", TwoStep);
+        let t0 = cell(&a, "TLU", TWO_STEP);
         assert_eq!(
             (t0.in_normal_ranges, t0.cpg_invalid, t0.cpg_verdicts),
             (1, 1, 3)
         );
-        let u3 = cell(&a, "UBG", Step3);
+        let u3 = cell(&a, "UBG", STEP3);
         assert_eq!(u3.nested_failures, 1);
-        assert_eq!(cell(&a, "UBG", Step1).fell, 1);
+        assert_eq!(cell(&a, "UBG", STEP1).fell, 1);
         assert_eq!(
-            cell(&a, "TLU", Step1).from_trace,
+            cell(&a, "TLU", STEP1).from_trace,
             2,
             "seed 3's TLU step 1 is a replay"
         );
-        let md = markdown(&a, &fixture());
+        let md = markdown(&a, &fixture(), &paper());
         assert!(md.contains("(NESTED FAIL, 3 attempts, valid)"), "{md}");
         assert!(md.contains("CPG INVALID"), "{md}");
         assert!(
@@ -1451,7 +1455,7 @@ mod tests {
         );
         // The halves need one controller's stages each: UBG's half counts seed 3 too.
         assert_eq!((c[3].k(), c[3].n(), c[4].k(), c[4].n()), (1, 2, 2, 3));
-        let md = markdown(&a, &fixture());
+        let md = markdown(&a, &fixture(), &paper());
         assert!(
             md.contains("TLU step-1 velocity > UBG step-3 velocity: **2 of 3**"),
             "{md}"
@@ -1465,11 +1469,116 @@ mod tests {
         let mut s = fixture();
         s.truncate(1);
         let u = s[0].controllers.get_mut("UBG").unwrap();
-        u.stages.insert(Step3, st(1.30, 2.00));
-        let a = aggregate(&s, &Normative::bundled().unwrap(), &Default::default());
+        u.stages.insert(STEP3.into(), st(1.30, 2.00));
+        let a = aggregate(
+            &s,
+            &Normative::bundled().unwrap(),
+            &Default::default(),
+            &paper(),
+        );
         assert_eq!((a.claims[2].k(), a.claims[2].n()), (0, 1));
         assert_eq!(a.claims[3].k(), 1);
         assert_eq!(a.claims[4].k(), 0);
+    }
+
+    /// The survival, perturbed-copies and nested sections: one count table per controller and
+    /// Table III stage in the paper's order, and the nested pairs from `nested_in`.
+    #[test]
+    fn survival_robustness_and_nested_sections() {
+        let mut s = fixture();
+        s.truncate(2);
+        let walks = Survival {
+            horizon_s: 20.0,
+            duration_s: 20.0,
+            fell: false,
+        };
+        let falls = Survival {
+            duration_s: 12.34,
+            fell: true,
+            ..walks
+        };
+        for (seed, sv, p, v2, v3) in [
+            (0, walks, [17, 20], 1.10, 1.20),
+            (1, falls, [3, 20], 1.45, 1.40),
+        ] {
+            let u = s[seed].controllers.get_mut("UBG").unwrap();
+            for st in [TWO_STEP, STEP3] {
+                let x = u.stages.get_mut(st).unwrap();
+                x.survival = Some(sv);
+                x.perturbed = Some(p);
+            }
+            u.stages.get_mut(STEP1).unwrap().replay_velocity_mps = Some(1.0);
+            u.stages.get_mut(STEP2).unwrap().replay_velocity_mps = Some(v2);
+            u.stages.get_mut(STEP3).unwrap().replay_velocity_mps = Some(v3);
+        }
+        let p = paper();
+        let sv = survival_markdown(&s, &p);
+        assert!(sv.contains("**2 of 4** walk the whole replay"), "{sv}");
+        assert!(sv.contains("| walk 20 s | per seed |"), "{sv}");
+        let rows: Vec<&str> = sv.lines().filter(|l| l.starts_with("| UBG")).collect();
+        assert_eq!(
+            rows,
+            [
+                "| UBG | Two-step optimization | 1 of 2 | 1: walks; 2: falls at 12.3 s |",
+                "| UBG | Velocity control step 3 | 1 of 2 | 1: walks; 2: falls at 12.3 s |"
+            ]
+        );
+        let rb = robustness_markdown(&s, &p);
+        assert!(
+            rb.contains("copies with every parameter") && rb.contains("**2 of 4** robust"),
+            "{rb}"
+        );
+        assert!(
+            rb.contains("| UBG | Velocity control step 3 | 1 of 2 | 1: 17/20; 2: 3/20 |"),
+            "{rb}"
+        );
+        // Seed 2: step 3 (1.40) below step 2 (1.45) by more than the tolerance.
+        let n = nested_markdown(&s, NESTED_TOLERANCE_MPS, &p);
+        assert!(n.contains("**1 of 4** comparisons fail"), "{n}");
+        assert!(n.contains("| UBG | 1 of 4 | seed 2 step 3 -0.050 |"), "{n}");
+        // Nothing recorded: no section; no nesting in the paper: no comparison.
+        assert_eq!(survival_markdown(&fixture(), &p), "");
+        assert_eq!(robustness_markdown(&fixture(), &p), "");
+        assert_eq!(
+            nested_markdown(&s, NESTED_TOLERANCE_MPS, &Paper::default()),
+            ""
+        );
+    }
+
+    /// A stage the paper adds is one more row of data: its cells, gains, per-seed column and
+    /// figure slot follow without code (issue 29).
+    #[test]
+    fn a_new_stage_is_a_row_of_the_paper() {
+        let mut p = paper();
+        p.stages.push(crate::ReportStage {
+            name: "step4".into(),
+            label: "Velocity control step 4".into(),
+            short: "step 4".into(),
+            table3: true,
+            ..Default::default()
+        });
+        let mut s = fixture();
+        s[0].controllers
+            .get_mut("TLU")
+            .unwrap()
+            .stages
+            .insert("step4".into(), st(1.60, 2.00));
+        let a = aggregate(&s, &Normative::bundled().unwrap(), &Default::default(), &p);
+        assert_eq!(cell(&a, "TLU", "step4").seeds, [1]);
+        assert!(cell(&a, "UBG", "step4").seeds.is_empty());
+        let g = a
+            .gains
+            .iter()
+            .find(|g| g.controller == "TLU" && g.stage == "step4");
+        assert!((g.unwrap().stats.unwrap().median - 0.62).abs() < 1e-12);
+        let md = markdown(&a, &s, &p);
+        assert!(md.contains("| step 3 | step 4 | robustness |"), "{md}");
+        assert!(md.contains("| TLU | Velocity control step 4 | 1 |"), "{md}");
+        assert!(per_seed_csv(&s, &p).contains("\n1,TLU,step4,1.6000,"));
+        let d = tempfile::tempdir().unwrap();
+        let f = write_aggregate(&s, d.path(), &Default::default(), &p).unwrap();
+        let svg = std::fs::read_to_string(&f.figure).unwrap();
+        assert!(svg.contains(">step 4<"), "the figure has the slot");
     }
 
     #[test]
@@ -1478,7 +1587,7 @@ mod tests {
         let g = a
             .gains
             .iter()
-            .find(|g| g.controller == "UBG" && g.stage == Step3)
+            .find(|g| g.controller == "UBG" && g.stage == STEP3)
             .unwrap();
         // Seeds 1, 2, 3: +0.20, +0.30, +0.25 → median +0.25.
         assert_eq!(g.gains.len(), 3);
@@ -1490,14 +1599,14 @@ mod tests {
         let g1 = a
             .gains
             .iter()
-            .find(|g| g.controller == "UBG" && g.stage == Step1)
+            .find(|g| g.controller == "UBG" && g.stage == STEP1)
             .unwrap();
         assert_eq!(g1.gains.len(), 4);
         // TLU step 3: 2 seeds.
         let t3 = a
             .gains
             .iter()
-            .find(|g| g.controller == "TLU" && g.stage == Step3)
+            .find(|g| g.controller == "TLU" && g.stage == STEP3)
             .unwrap();
         assert_eq!(t3.gains.len(), 2);
         // Same data and seed → the same interval, bit for bit; another seed → another one.
@@ -1529,7 +1638,7 @@ mod tests {
     fn files_are_written_and_the_figure_has_one_dot_per_seed_stage() {
         let d = tempfile::tempdir().unwrap();
         let s = fixture();
-        let f = write_aggregate(&s, d.path(), &AggregateOptions::default()).unwrap();
+        let f = write_aggregate(&s, d.path(), &AggregateOptions::default(), &paper()).unwrap();
         for p in [&f.table_md, &f.table_csv, &f.per_seed_csv, &f.figure] {
             assert!(p.is_file(), "{}", p.display());
         }
@@ -1551,6 +1660,6 @@ mod tests {
         // + one legend dot per controller.
         assert_eq!(svg.matches("<circle").count(), stages + 2, "{svg}");
         assert!(svg.contains("normal range 0.92–1.82 m/s"));
-        assert!(write_aggregate(&[], d.path(), &AggregateOptions::default()).is_err());
+        assert!(write_aggregate(&[], d.path(), &AggregateOptions::default(), &paper()).is_err());
     }
 }

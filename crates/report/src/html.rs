@@ -7,6 +7,7 @@
 
 use crate::error::{io_err, ReportError, Result};
 use crate::normative::Normative;
+use crate::paper::Paper;
 use crate::table3::{table3_html, Table3Row};
 use crate::writer::ReportFiles;
 use base64::Engine as _;
@@ -157,7 +158,7 @@ impl HtmlReport {
     }
 
     /// The page as one HTML document.
-    pub fn to_html(&self, norm: &Normative) -> String {
+    pub fn to_html(&self, norm: &Normative, paper: &Paper) -> String {
         let mut h = String::new();
         let title = esc(&self.title);
         let _ = write!(
@@ -179,7 +180,7 @@ impl HtmlReport {
              not computed here). Values outside the Finley &amp; Cody (1970) normal ranges are \
              marked low/high.</p>\n",
         );
-        h.push_str(&table3_html(&self.rows, norm));
+        h.push_str(&table3_html(&self.rows, norm, paper));
         h.push_str("</section>\n");
         gallery(
             &mut h,
@@ -275,7 +276,7 @@ impl HtmlReport {
     }
 
     /// Writes the page to `path` atomically (a temporary file in the same folder, renamed).
-    pub fn write(&self, path: &Path, norm: &Normative) -> Result<()> {
+    pub fn write(&self, path: &Path, norm: &Normative, paper: &Paper) -> Result<()> {
         let dir = path
             .parent()
             .filter(|d| !d.as_os_str().is_empty())
@@ -289,7 +290,7 @@ impl HtmlReport {
             b.permissions(std::fs::Permissions::from_mode(0o644));
         }
         let mut tmp = b.tempfile_in(dir).map_err(io_err(dir))?;
-        tmp.write_all(self.to_html(norm).as_bytes())
+        tmp.write_all(self.to_html(norm, paper).as_bytes())
             .map_err(io_err(path))?;
         tmp.persist(path).map_err(|e| ReportError::Io {
             path: path.to_path_buf(),
@@ -346,14 +347,14 @@ mod tests {
             title: "t".into(),
             ..Default::default()
         };
-        let without = page.to_html(&norm);
+        let without = page.to_html(&norm, &Paper::default());
         assert!(!without.contains("id=\"cpg\"") && !without.contains("#cpg"));
         page.cpg.push(Media {
             caption: "CPG: tlu-two-step".into(),
             mime: "image/svg+xml".into(),
             bytes: b"<svg xmlns=\"http://www.w3.org/2000/svg\"/>".to_vec(),
         });
-        let with = page.to_html(&norm);
+        let with = page.to_html(&norm, &Paper::default());
         assert!(with.contains("<section id=\"cpg\">") && with.contains("href=\"#cpg\""));
         assert!(with.contains("alt=\"CPG: tlu-two-step\""));
         assert!(!with.contains("cpg-tables"));
@@ -363,7 +364,7 @@ mod tests {
             summary: "valid; periodic at the switch (5 s): yes".into(),
             markdown: "| a | b<c |".into(),
         });
-        let tables = page.to_html(&norm);
+        let tables = page.to_html(&norm, &Paper::default());
         let sec = &tables[tables.find("<section id=\"cpg\">").unwrap()..];
         let sec = &sec[..sec.find("</section>").unwrap()];
         assert!(sec.contains("<a href=\"cpg_tlu-two-step.md\">CPG diagnostics: tlu-two-step</a>"));

@@ -22,6 +22,8 @@ pub mod figures;
 pub mod html;
 /// Falisse 2019 curves, Perry 1992 EMG on/off, Finley & Cody 1970 ranges: loaders.
 pub mod normative;
+/// The reproduced study as data: its stages, published Table III and claims.
+pub mod paper;
 /// Velocity, step frequency, step length, walk ratio.
 pub mod spatiotemporal;
 /// Event detection, stride splitting, time normalization, stride means.
@@ -40,14 +42,12 @@ pub use error::{ReportError, Result};
 pub use figures::{write_fig4, write_fig5, Analysed, FIG4_PANELS, FIG5_MUSCLES};
 pub use html::{HtmlReport, Media, ProvenanceRow, TableLink};
 pub use normative::{EmgBurst, NormCurve, NormalRange, Normative};
+pub use paper::{ClaimSpec, Comparison, Paper, Quantity, ReportStage, StudyValues, Term};
 pub use spatiotemporal::{spatiotemporal, Spatiotemporal};
 pub use stride::{
     analyze_strides, detect_events, interpolate, normalize_stride, EventOptions, MeanCurve,
     StrideAnalysis, StrideOptions, CPG_WINDOW_AFTER_SWITCH_S,
 };
-pub use table3::{
-    study_values, table3_csv, table3_html, table3_markdown, StudyStage, StudyValues, Table3Row,
-    STUDY_GH2010, STUDY_TABLE3,
-};
+pub use table3::{table3_csv, table3_html, table3_markdown, Table3Row};
 pub use trace::{GaitEvent, GaitSummary, GaitTrace, MuscleTrace, Series, LEFT, RIGHT};
 pub use writer::{table3_rows, write_report, write_report_with, ReportFiles, ReportOptions};

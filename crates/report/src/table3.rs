@@ -2,127 +2,10 @@
 //! study's published values and the normal ranges, plus the walk ratio (study §4, §5).
 
 use crate::normative::Normative;
+use crate::paper::{Paper, StudyValues};
 use crate::spatiotemporal::Spatiotemporal;
 use serde::{Deserialize, Serialize};
 use std::fmt::Write as _;
-
-/// The study's stages: the two-step optimization (§3.7) and the three velocity-control steps (§3.8).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Serialize, Deserialize)]
-pub enum StudyStage {
-    /// The Geyer–Herr reflex gait the study starts from (§3.7.3; its values are quoted in §5).
-    Reflex,
-    /// Mimic + full optimization ("Two-step optimization").
-    TwoStep,
-    /// Velocity control step 1 (s0 only).
-    Step1,
-    /// Velocity control step 2 (+ τ_r, τ_a, b).
-    Step2,
-    /// Velocity control step 3 (+ coupling weights).
-    Step3,
-}
-
-impl StudyStage {
-    /// The stages of the study's Table III, in its row order (without `Reflex`).
-    pub const ALL: [StudyStage; 4] = [Self::TwoStep, Self::Step1, Self::Step2, Self::Step3];
-
-    /// Recognizes a trace's stage string: `two-step`, `two_step`, `Two-step optimization` →
-    /// `TwoStep`; `step1`, `step-1`, `velocity control step 1` → `Step1`, etc.
-    pub fn parse(stage: &str) -> Option<StudyStage> {
-        let s: String = stage
-            .chars()
-            .filter(|c| c.is_ascii_alphanumeric())
-            .collect::<String>()
-            .to_ascii_lowercase();
-        if s.starts_with("twostep") {
-            return Some(Self::TwoStep);
-        }
-        if s.starts_with("reflex") || s.starts_with("gh2010") {
-            return Some(Self::Reflex);
-        }
-        let i = s.rfind("step")?;
-        match &s[i + 4..] {
-            "1" => Some(Self::Step1),
-            "2" => Some(Self::Step2),
-            "3" => Some(Self::Step3),
-            _ => None,
-        }
-    }
-
-    /// The study's row name.
-    pub fn title(self) -> &'static str {
-        match self {
-            Self::Reflex => "Reflex gait (Geyer & Herr)",
-            Self::TwoStep => "Two-step optimization",
-            Self::Step1 => "Velocity control step 1",
-            Self::Step2 => "Velocity control step 2",
-            Self::Step3 => "Velocity control step 3",
-        }
-    }
-}
-
-/// One published row of the study's Table III.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct StudyValues {
-    /// `"UBG"` or `"TLU"`.
-    pub controller: &'static str,
-    /// Stage of the row.
-    pub stage: StudyStage,
-    /// Gait velocity, m/s.
-    pub velocity_mps: f64,
-    /// Step frequency, Hz.
-    pub step_frequency_hz: f64,
-    /// Step length, m.
-    pub step_length_m: f64,
-}
-
-/// THE STUDY'S PUBLISHED TABLE III (reference values, copied from the paper, not computed here).
-pub const STUDY_TABLE3: [StudyValues; 8] = {
-    use StudyStage::*;
-    const fn r(c: &'static str, s: StudyStage, v: f64, f: f64, l: f64) -> StudyValues {
-        StudyValues {
-            controller: c,
-            stage: s,
-            velocity_mps: v,
-            step_frequency_hz: f,
-            step_length_m: l,
-        }
-    }
-    [
-        r("UBG", TwoStep, 1.04, 1.67, 0.62),
-        r("UBG", Step1, 1.17, 1.68, 0.70),
-        r("UBG", Step2, 1.21, 1.69, 0.72),
-        r("UBG", Step3, 1.25, 1.67, 0.75),
-        r("TLU", TwoStep, 0.97, 1.78, 0.54),
-        r("TLU", Step1, 1.35, 1.77, 0.76),
-        r("TLU", Step2, 1.57, 1.86, 0.84),
-        r("TLU", Step3, 1.67, 1.96, 0.86),
-    ]
-};
-
-/// THE STUDY'S PUBLISHED VALUES for the Geyer–Herr reflex gait it mimics (§5 Discussion:
-/// "a gait velocity of 1.07 m/s, a step frequency of 1.79 Hz and a step length of 0.60 m").
-pub const STUDY_GH2010: StudyValues = StudyValues {
-    controller: "GH2010",
-    stage: StudyStage::Reflex,
-    velocity_mps: 1.07,
-    step_frequency_hz: 1.79,
-    step_length_m: 0.60,
-};
-
-/// The study's published values for a controller and stage, if the study has that row.
-/// Controller `GH2010` (or stage `reflex`) gives the reflex gait of [`STUDY_GH2010`].
-pub fn study_values(controller: &str, stage: &str) -> Option<StudyValues> {
-    let c = controller.trim().to_ascii_uppercase();
-    let st = StudyStage::parse(stage);
-    if c == "GH2010" || st == Some(StudyStage::Reflex) {
-        return Some(STUDY_GH2010);
-    }
-    let st = st?;
-    STUDY_TABLE3
-        .iter()
-        .find(|r| r.stage == st && r.controller.eq_ignore_ascii_case(controller.trim()))
-        .copied()
-}
 
 /// One row of our Table III.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -163,21 +46,17 @@ fn study_of(s: &StudyValues, q: &str) -> f64 {
     }
 }
 
-/// Rows sorted like the study: the GH2010 reflex gait, UBG, then TLU, then other controllers by name; within each,
-/// two-step then velocity steps 1–3 (unknown stages last, by name).
-pub fn sort_rows(rows: &mut [Table3Row]) {
+/// Rows sorted like the study ([`Paper::controller_rank`]: the reflex gait, UBG, TLU, then
+/// other controllers by name); within each, the paper's stage order (unknown stages last, by
+/// name).
+pub fn sort_rows(rows: &mut [Table3Row], paper: &Paper) {
     rows.sort_by(|a, b| {
         let key = |r: &Table3Row| {
             let c = r.controller.to_ascii_uppercase();
             (
-                match c.as_str() {
-                    "GH2010" => 0,
-                    "UBG" => 1,
-                    "TLU" => 2,
-                    _ => 3,
-                },
+                paper.controller_rank(&c),
                 c,
-                StudyStage::parse(&r.stage).map_or(9, |s| s as u8),
+                paper.stage_index(&r.stage).unwrap_or(usize::MAX),
                 r.stage.clone(),
             )
         };
@@ -202,7 +81,7 @@ fn f2(v: f64) -> String {
 }
 
 /// Table III as Markdown.
-pub fn table3_markdown(rows: &[Table3Row], norm: &Normative) -> String {
+pub fn table3_markdown(rows: &[Table3Row], norm: &Normative, paper: &Paper) -> String {
     let range = |q: &str| norm.range(q).map(|r| (r.min, r.max));
     let mut md = String::new();
     md.push_str("# Table III: spatiotemporal gait parameters\n\n");
@@ -226,8 +105,8 @@ pub fn table3_markdown(rows: &[Table3Row], norm: &Normative) -> String {
         rng("step_length")
     );
     for r in rows {
-        let study = study_values(&r.controller, &r.stage);
-        let stage = StudyStage::parse(&r.stage).map_or(r.stage.clone(), |s| s.title().into());
+        let study = paper.published(&r.controller, &r.stage);
+        let stage = paper.title(&r.stage);
         let _ = write!(md, "| {} | {} |", r.controller, stage);
         for (q, _, _) in QUANTITIES {
             let v = ours_of(&r.ours, q);
@@ -250,7 +129,7 @@ pub fn table3_markdown(rows: &[Table3Row], norm: &Normative) -> String {
 }
 
 /// Table III as tidy CSV: one line per row and quantity (velocity, step frequency, step length, walk ratio).
-pub fn table3_csv(rows: &[Table3Row], norm: &Normative) -> String {
+pub fn table3_csv(rows: &[Table3Row], norm: &Normative, paper: &Paper) -> String {
     let mut csv = String::from(
         "controller,stage,label,quantity,unit,ours,study_published,normal_min,normal_max,in_normal_range,strides,fell\n",
     );
@@ -269,7 +148,7 @@ pub fn table3_csv(rows: &[Table3Row], norm: &Normative) -> String {
         }
     };
     for r in rows {
-        let study = study_values(&r.controller, &r.stage);
+        let study = paper.published(&r.controller, &r.stage);
         let mut line = |q: &str, unit: &str, ours: f64, st: Option<f64>| {
             let range = norm.range(q).map(|x| (x.min, x.max));
             let inr = range.map_or(String::new(), |(a, b)| (ours >= a && ours <= b).to_string());
@@ -312,7 +191,7 @@ fn html_escape(s: &str) -> String {
 
 /// Table III as an HTML `<table id="table3">`: ours against the study per quantity, values
 /// outside the normal range marked (class `out`, with "low"/"high").
-pub fn table3_html(rows: &[Table3Row], norm: &Normative) -> String {
+pub fn table3_html(rows: &[Table3Row], norm: &Normative, paper: &Paper) -> String {
     let range = |q: &str| norm.range(q).map(|r| (r.min, r.max));
     let mut h = String::from("<table id=\"table3\">\n<thead><tr><th rowspan=\"2\">Controller</th><th rowspan=\"2\">Stage</th>");
     for (_, name, unit) in QUANTITIES {
@@ -329,8 +208,8 @@ pub fn table3_html(rows: &[Table3Row], norm: &Normative) -> String {
     }
     h.push_str("<td colspan=\"2\"></td><td></td><td></td></tr>\n");
     for r in rows {
-        let study = study_values(&r.controller, &r.stage);
-        let stage = StudyStage::parse(&r.stage).map_or(r.stage.clone(), |s| s.title().into());
+        let study = paper.published(&r.controller, &r.stage);
+        let stage = paper.title(&r.stage);
         let _ = write!(
             h,
             "<tr><td>{}</td><td>{}</td>",

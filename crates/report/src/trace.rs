@@ -119,7 +119,8 @@ pub struct GaitTrace {
     pub label: String,
     /// Controller name, `"UBG"` or `"TLU"` for the study's rows (any other string is reported too).
     pub controller: String,
-    /// Stage, one of `two-step`, `step1`, `step2`, `step3` for the study's rows (see `table3::StudyStage`).
+    /// Stage, one of `two-step`, `step1`, `step2`, `step3` for the study's rows (the stage names of the
+    /// caller's [`crate::Paper`]; `study` hands over `models/study/paper.json`).
     pub stage: String,
     /// Sample times, s, strictly increasing.
     pub time: Vec<f64>,

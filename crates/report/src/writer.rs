@@ -3,9 +3,10 @@
 use crate::error::{io_err, ReportError, Result};
 use crate::figures::{write_fig4, write_fig5, Analysed};
 use crate::normative::Normative;
+use crate::paper::Paper;
 use crate::spatiotemporal::spatiotemporal;
 use crate::stride::{analyze_strides, StrideAnalysis, StrideOptions};
-use crate::table3::{sort_rows, table3_csv, table3_markdown, StudyStage, Table3Row};
+use crate::table3::{sort_rows, table3_csv, table3_markdown, Table3Row};
 use crate::trace::GaitTrace;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -20,6 +21,8 @@ pub struct ReportOptions {
     /// If true, a trace with too few strides is left out (with a warning) instead of failing
     /// the whole report. Default false.
     pub skip_unanalysable: bool,
+    /// The reproduced study: stage names and order, published values (default: none).
+    pub paper: Paper,
 }
 
 /// What [`write_report`] wrote.
@@ -81,17 +84,22 @@ pub fn write_report_with(
 
     // Table III (+ walk ratio).
     let mut rows: Vec<Table3Row> = analysed.iter().map(|(t, s)| table3_row(t, s)).collect();
-    sort_rows(&mut rows);
+    sort_rows(&mut rows, &opts.paper);
     let table3_md = out_dir.join("table3.md");
     let table3_csv_path = out_dir.join("table3.csv");
-    write(&table3_md, &table3_markdown(&rows, &norm))?;
-    write(&table3_csv_path, &table3_csv(&rows, &norm))?;
+    write(&table3_md, &table3_markdown(&rows, &norm, &opts.paper))?;
+    write(&table3_csv_path, &table3_csv(&rows, &norm, &opts.paper))?;
 
     // Fig. 4: one figure per stage (controllers compared, as the study's Fig. 4 / App. B) and one
     // per controller with several stages (stages compared).
     let mut fig4 = Vec::new();
     let mut stages: Vec<&str> = analysed.iter().map(|(t, _)| t.stage.as_str()).collect();
-    stages.sort_by_key(|s| (StudyStage::parse(s).map_or(9, |x| x as u8), s.to_string()));
+    stages.sort_by_key(|s| {
+        (
+            opts.paper.stage_index(s).unwrap_or(usize::MAX),
+            s.to_string(),
+        )
+    });
     stages.dedup();
     for stage in stages {
         let group: Vec<Analysed> = analysed
@@ -102,7 +110,7 @@ pub fn write_report_with(
                 strides: s,
             })
             .collect();
-        let title = StudyStage::parse(stage).map_or(stage.to_string(), |s| s.title().to_string());
+        let title = opts.paper.title(stage);
         let path = out_dir.join(format!("fig4_{}.svg", slug(stage)));
         warnings.extend(write_fig4(
             &path,
@@ -188,7 +196,11 @@ fn table3_row(t: &GaitTrace, s: &StrideAnalysis) -> Table3Row {
 
 /// Table III's rows of `traces`, exactly as [`write_report_with`] computes them (sorted);
 /// traces that cannot be analysed are left out, one line each in the second value.
-pub fn table3_rows(traces: &[GaitTrace], opts: &StrideOptions) -> (Vec<Table3Row>, Vec<String>) {
+pub fn table3_rows(
+    traces: &[GaitTrace],
+    opts: &StrideOptions,
+    paper: &Paper,
+) -> (Vec<Table3Row>, Vec<String>) {
     let mut rows = Vec::new();
     let mut left_out = Vec::new();
     for t in traces {
@@ -197,7 +209,7 @@ pub fn table3_rows(traces: &[GaitTrace], opts: &StrideOptions) -> (Vec<Table3Row
             Err(e) => left_out.push(format!("{}: {e}", t.label)),
         }
     }
-    sort_rows(&mut rows);
+    sort_rows(&mut rows, paper);
     (rows, left_out)
 }
 

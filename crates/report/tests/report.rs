@@ -461,6 +461,24 @@ fn malformed_csv_gives_an_error_with_its_line() {
     ));
 }
 
+/// The study's stages and published values (`models/study/paper.json`, as `study` hands
+/// them over).
+fn paper() -> Paper {
+    Paper::from_json(
+        include_str!("../../../models/study/paper.json"),
+        "paper.json",
+    )
+    .unwrap()
+}
+
+/// Default options with the study's paper.
+fn with_paper() -> ReportOptions {
+    ReportOptions {
+        paper: paper(),
+        ..Default::default()
+    }
+}
+
 fn study_pair() -> Vec<GaitTrace> {
     vec![
         synthetic("UBG two-step", "UBG", "two-step", 1.1, 8, 1.2, alternating),
@@ -472,10 +490,10 @@ fn study_pair() -> Vec<GaitTrace> {
 #[test]
 fn svg_figures_are_written_with_series_names() {
     let dir = tempfile::tempdir().unwrap();
-    let files = write_report(&study_pair(), dir.path()).unwrap();
+    let files = write_report_with(&study_pair(), dir.path(), &with_paper()).unwrap();
     // To look at the figures: REPORT_DUMP=/some/dir cargo test -p report.
     if let Some(d) = std::env::var_os("REPORT_DUMP") {
-        write_report(&study_pair(), Path::new(&d)).unwrap();
+        write_report_with(&study_pair(), Path::new(&d), &with_paper()).unwrap();
     }
     let names: Vec<String> = files
         .fig4
@@ -544,7 +562,7 @@ fn missing_series_are_warned_not_fatal() {
 #[test]
 fn table3_has_our_values_the_study_values_and_ranges() {
     let dir = tempfile::tempdir().unwrap();
-    let files = write_report(&study_pair(), dir.path()).unwrap();
+    let files = write_report_with(&study_pair(), dir.path(), &with_paper()).unwrap();
     let md = std::fs::read_to_string(&files.table3_md).unwrap();
     assert!(
         md.contains("| Normal ranges | | 0.92–1.82 | | 1.50–2.19 | | 0.56–0.92 |"),
@@ -586,35 +604,59 @@ fn table3_has_our_values_the_study_values_and_ranges() {
         csv.contains("UBG,two-step,UBG two-step,walk_ratio,m*s,0.3630,0.3713,,,,5,false"),
         "{csv}"
     );
+    // Without the paper: no study values, the stage as given, rows by controller name.
+    let bare = write_report(&study_pair(), dir.path()).unwrap();
+    let md = std::fs::read_to_string(&bare.table3_md).unwrap();
+    assert!(
+        md.contains("| TLU | step1 | 1.40 | — | 2.00 | — | 0.70 | — |"),
+        "{md}"
+    );
+    let order: Vec<&str> = bare.rows.iter().map(|r| r.label.as_str()).collect();
+    assert_eq!(order, ["TLU step 1", "TLU two-step", "UBG two-step"]);
 }
 
 #[test]
 fn study_reference_rows_and_stage_names() {
-    assert_eq!(StudyStage::parse("two-step"), Some(StudyStage::TwoStep));
-    assert_eq!(
-        StudyStage::parse("Two-step optimization"),
-        Some(StudyStage::TwoStep)
-    );
-    assert_eq!(
-        StudyStage::parse("velocity control step 3"),
-        Some(StudyStage::Step3)
-    );
-    assert_eq!(StudyStage::parse("tlu-step2"), Some(StudyStage::Step2));
-    assert_eq!(StudyStage::parse("mimic"), None);
-    let r = study_values("tlu", "step1").unwrap();
+    let p = paper();
+    let name = |s: &str| p.stage(s).map(|x| x.name.as_str());
+    assert_eq!(name("two-step"), Some("two-step"));
+    assert_eq!(name("Two-step optimization"), Some("two-step"));
+    assert_eq!(name("two_step"), Some("two-step"));
+    assert_eq!(name("velocity control step 3"), Some("step3"));
+    assert_eq!(name("tlu-step2"), Some("step2"));
+    assert_eq!(name("step-1"), Some("step1"));
+    assert_eq!(name("mimic"), None);
+    assert_eq!(name("step12"), None);
+    assert_eq!(name("step1-seed2"), None);
+    assert_eq!(name("reflex"), Some("reflex"));
+    assert_eq!(name("gh2010-h0918v3"), Some("reflex"));
+    assert_eq!(p.title("step2"), "Velocity control step 2");
+    assert_eq!(p.title("mimic"), "mimic");
+    let r = p.published("tlu", "step1").unwrap();
     assert_eq!(
         (r.velocity_mps, r.step_frequency_hz, r.step_length_m),
         (1.35, 1.77, 0.76)
     );
-    assert_eq!(study_values("UBG", "step3").unwrap().velocity_mps, 1.25);
-    assert_eq!(StudyStage::parse("reflex"), Some(StudyStage::Reflex));
-    let gh = study_values("GH2010", "reflex").unwrap();
+    assert_eq!(p.published("UBG", "step3").unwrap().velocity_mps, 1.25);
+    let gh = p.published("GH2010", "reflex").unwrap();
     assert_eq!(
         (gh.velocity_mps, gh.step_frequency_hz, gh.step_length_m),
         (1.07, 1.79, 0.60)
     );
-    assert!(study_values("SomethingElse", "two-step").is_none());
-    assert!(study_values("UBG", "mimic").is_none());
+    // The reflex gait's values serve its controller at any stage, any controller at its stage.
+    assert_eq!(p.published("gh2010", "run"), Some(gh));
+    assert_eq!(p.published("UBG", "Reflex gait"), Some(gh));
+    assert!(p.published("SomethingElse", "two-step").is_none());
+    assert!(p.published("UBG", "mimic").is_none());
+    // The study's order: the reflex gait's controller, UBG, TLU, then the others.
+    let rank: Vec<usize> = ["GH2010", "ubg", "TLU", "X"]
+        .iter()
+        .map(|c| p.controller_rank(c))
+        .collect();
+    assert!(rank.windows(2).all(|w| w[0] < w[1]), "{rank:?}");
+    // A data file that is not one is an error naming it.
+    let e = Paper::from_json("{\"controllers\": 1}", "bad.json").unwrap_err();
+    assert!(e.to_string().contains("bad.json"), "{e}");
 }
 
 #[path = "support/chromium.rs"]
@@ -664,7 +706,7 @@ fn animations() -> Vec<Media> {
 
 /// The page of the study pair with animations and provenance, written to `dir/report.html`.
 fn html_page(dir: &Path) -> (std::path::PathBuf, HtmlReport) {
-    let files = write_report(&study_pair(), dir).unwrap();
+    let files = write_report_with(&study_pair(), dir, &with_paper()).unwrap();
     let mut page = HtmlReport::from_files("cpg-walk test report", &files).unwrap();
     page.animations = animations();
     page.provenance = vec![ProvenanceRow {
@@ -676,7 +718,8 @@ fn html_page(dir: &Path) -> (std::path::PathBuf, HtmlReport) {
         notes: "selected 0019_38.406.par <robust 9/10>".into(),
     }];
     let path = dir.join("report.html");
-    page.write(&path, &Normative::bundled().unwrap()).unwrap();
+    page.write(&path, &Normative::bundled().unwrap(), &paper())
+        .unwrap();
     (path, page)
 }
 

@@ -252,16 +252,15 @@ pub fn write(
     let mut warnings = Vec::new();
     let mut sim_warnings = Vec::new();
     page.provenance = study_rows(dir);
-    // In Table III's order: the reflex gait, UBG, TLU; two-step, then velocity steps 1–3.
+    // In Table III's order (`report::sort_rows`): the reflex gait, UBG, TLU; two-step, then
+    // velocity steps 1–3.
+    let paper = crate::spec::paper();
     let mut traces = traces.to_vec();
     traces.sort_by_key(|t| {
         let l = par_of(t).map(|p| labels_for(&p, &LabelOverrides::default()));
         let (c, s) = l.map_or((String::new(), String::new()), |l| (l.controller, l.stage));
-        let ctrl = ["GH2010", "UBG", "TLU"]
-            .iter()
-            .position(|x| *x == c)
-            .unwrap_or(3);
-        let stage = report::StudyStage::parse(&s).map_or(9, |s| s as u8);
+        let ctrl = paper.controller_rank(&c);
+        let stage = paper.stage_index(&s).unwrap_or(usize::MAX);
         (ctrl, c, stage, t.clone())
     });
     for t in &traces {
@@ -294,7 +293,7 @@ pub fn write(
     }
     page.notes.extend(warnings.iter().cloned());
     let norm = report::Normative::bundled().map_err(report_err)?;
-    page.write(out, &norm).map_err(report_err)?;
+    page.write(out, &norm, paper).map_err(report_err)?;
     Ok(PageNotes {
         notes: warnings,
         warnings: sim_warnings,

@@ -3,8 +3,9 @@
 //!
 //! **Rule.** Among the sweep's finished tasks whose best `.par`, re-simulated, walks the
 //! whole duration (no fall, and it steps), choose the one whose largest relative deviation from the
-//! study's Geyer–Herr gait ([`report::STUDY_GH2010`]: 1.07 m/s, 1.79 Hz, 0.60 m; §5) is
-//! smallest, over the three quantities velocity, step frequency and step length:
+//! study's Geyer–Herr gait ([`target`], the reflex gait of `models/study/paper.json`: 1.07
+//! m/s, 1.79 Hz, 0.60 m; §5) is smallest, over the three quantities velocity, step frequency
+//! and step length:
 //! `max_q |ours_q − study_q| / study_q`. Ties go to the lower seed (then the lower task
 //! name). The choice is *accepted* when that deviation is at most 10 % on all three
 //! ([`TOLERANCE`]), the requirement; otherwise it is still the nearest walker,
@@ -29,8 +30,14 @@ pub struct ReportRow {
     pub replay: Option<sim::Summary>,
 }
 
-/// The gait the rule aims at: the study's Geyer–Herr gait (§5).
-pub const TARGET: StudyValues = report::STUDY_GH2010;
+/// The gait the rule aims at: the study's Geyer–Herr gait (§5), its published values for
+/// the reflex stage ([`crate::spec::paper`]; `spec::tests::the_paper_data_is_read` checks
+/// they are there).
+pub fn target() -> &'static StudyValues {
+    crate::spec::paper()
+        .published("GH2010", "reflex")
+        .expect("models/study/paper.json has the reflex gait's values")
+}
 
 /// The largest relative deviation per quantity for the choice to meet the goal.
 pub const TOLERANCE: f64 = 0.10;
@@ -150,7 +157,6 @@ pub fn markdown(rows: &[ReportRow], target: &StudyValues) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use report::STUDY_GH2010;
 
     fn row(task: &str, seed: u64, state: &str, s: Option<(f64, bool, f64, f64, f64)>) -> ReportRow {
         ReportRow {
@@ -190,12 +196,12 @@ mod tests {
             // Finished without a replay (a mimic scenario): ignored.
             row("0004-s5", 5, "done", None),
         ];
-        let c = choose_reference(&rows, &STUDY_GH2010).unwrap();
+        let c = choose_reference(&rows, target()).unwrap();
         assert_eq!(c.task, "0002-s3");
         assert_eq!(c.candidates, 2);
         assert!(c.within_tolerance);
         assert!((c.max_abs_deviation - 0.05 / 1.07).abs() < 1e-12, "{c:?}");
-        let md = markdown(&rows, &STUDY_GH2010);
+        let md = markdown(&rows, target());
         assert!(md.contains("Chosen: **0002-s3** (seed 3)"), "{md}");
         assert!(md.contains("all three: yes"), "{md}");
     }
@@ -224,10 +230,10 @@ mod tests {
                 Some((20.0, false, 1.07 * 1.11, 1.79 * 0.89, 0.60 * 1.11)),
             ),
         ];
-        let c = choose_reference(&rows, &STUDY_GH2010).unwrap();
+        let c = choose_reference(&rows, target()).unwrap();
         assert_eq!((c.task.as_str(), c.seed), ("0002-s8", 8));
         assert!(!c.within_tolerance);
-        assert!(markdown(&rows, &STUDY_GH2010).contains("all three: **no**"));
+        assert!(markdown(&rows, target()).contains("all three: **no**"));
     }
 
     #[test]
@@ -236,8 +242,8 @@ mod tests {
             row("0000-s1", 1, "done", Some((3.0, true, 1.07, 1.79, 0.60))),
             row("0001-s2", 2, "failed", None),
         ];
-        assert_eq!(choose_reference(&rows, &STUDY_GH2010), None);
-        assert!(markdown(&rows, &STUDY_GH2010).contains("No reference"));
+        assert_eq!(choose_reference(&rows, target()), None);
+        assert!(markdown(&rows, target()).contains("No reference"));
         // Stood (or slid) for the whole duration without a step: not walking.
         let still = vec![row(
             "0000-s1",
@@ -245,7 +251,7 @@ mod tests {
             "done",
             Some((20.0, false, 0.1, 0.0, 0.0)),
         )];
-        assert_eq!(choose_reference(&still, &STUDY_GH2010), None);
+        assert_eq!(choose_reference(&still, target()), None);
         // A walker 60 % too slow is still the choice when it is the only one, said to miss.
         let slow = vec![row(
             "0000-s1",
@@ -253,7 +259,7 @@ mod tests {
             "done",
             Some((20.0, false, 0.428, 1.79, 0.60)),
         )];
-        let c = choose_reference(&slow, &STUDY_GH2010).unwrap();
+        let c = choose_reference(&slow, target()).unwrap();
         assert!(!c.within_tolerance && (c.max_abs_deviation - 0.6).abs() < 1e-12);
     }
 }

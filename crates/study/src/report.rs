@@ -157,6 +157,7 @@ pub fn write_report(
         .collect::<Result<_>>()?;
     let opts = report::ReportOptions {
         skip_unanalysable: true,
+        paper: crate::spec::paper().clone(),
         ..Default::default()
     };
     let files = match report::write_report_with(&traces, &out, &opts) {

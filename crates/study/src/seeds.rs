@@ -18,7 +18,7 @@ use report::aggregate::{
     write_aggregate, AggregateFiles, AggregateOptions, SeedController, SeedResult, SeedRobustness,
     SeedStage, Source,
 };
-use report::{GaitTrace, StrideOptions, StudyStage};
+use report::{GaitTrace, StrideOptions};
 use serde::Deserialize;
 use sim::{Error, Result};
 use std::collections::BTreeMap;
@@ -127,17 +127,6 @@ impl StageView {
     }
 }
 
-/// The `study.json` stage that holds a Table III stage's result.
-fn record_of(st: StudyStage) -> Option<&'static str> {
-    match st {
-        StudyStage::TwoStep => Some("robustness"),
-        StudyStage::Step1 => Some("step1"),
-        StudyStage::Step2 => Some("step2"),
-        StudyStage::Step3 => Some("step3"),
-        StudyStage::Reflex => None,
-    }
-}
-
 /// One seed's [`SeedResult`] from its folder: trace rows where they exist, else replays.
 /// Lines of what was left out go to `notes`.
 pub fn seed_result(seed: u64, folder: &Path, notes: &mut Vec<String>) -> Result<SeedResult> {
@@ -167,7 +156,8 @@ pub fn seed_result_in(
     for p in &names {
         traces.push(GaitTrace::load_json(p).map_err(report_err)?);
     }
-    let (rows, left_out) = report::table3_rows(&traces, strides);
+    let paper = crate::spec::paper();
+    let (rows, left_out) = report::table3_rows(&traces, strides, paper);
     for l in left_out {
         notes.push(format!("seed {seed}: {l}; its replay summary is used"));
     }
@@ -178,12 +168,13 @@ pub fn seed_result_in(
     for (ctrl, stages) in &state.controllers {
         let key = ctrl.to_ascii_uppercase();
         let mut sc = SeedController::default();
-        for st in StudyStage::ALL {
-            let Some(rec) = record_of(st).and_then(|r| stages.get(r)) else {
+        for st in paper.table3_stages() {
+            let Some(rec) = crate::spec::record_of(&st.name).and_then(|r| stages.get(r)) else {
                 continue;
             };
             let trace = rows.iter().find(|r| {
-                r.controller.eq_ignore_ascii_case(ctrl) && StudyStage::parse(&r.stage) == Some(st)
+                r.controller.eq_ignore_ascii_case(ctrl)
+                    && paper.stage(&r.stage).is_some_and(|s| s.name == st.name)
             });
             let replay = rec.replay.as_ref().filter(|_| rec.done);
             let (v, f, l, fell, source) = match (trace, replay) {
@@ -204,7 +195,7 @@ pub fn seed_result_in(
                 _ => continue,
             };
             sc.stages.insert(
-                st,
+                st.name.clone(),
                 SeedStage {
                     velocity_mps: v,
                     step_frequency_hz: f,
@@ -251,14 +242,19 @@ fn mechanism_rows(
     notes: &mut Vec<String>,
 ) -> Result<Vec<report::cpg_table::MechanismSeedRow>> {
     use rayon::prelude::*;
+    let paper = crate::spec::paper();
+    // The study's controllers by file name (`tlu`, `ubg`).
+    let mut ctrls: Vec<String> = paper
+        .controllers
+        .iter()
+        .map(|c| c.to_ascii_lowercase())
+        .collect();
+    ctrls.sort();
     let mut jobs = Vec::new();
     for (seed, folder) in seeds {
         let rule = crate::robustness::validity_rule_above(folder)?.unwrap_or_default();
-        for ctrl in ["tlu", "ubg"] {
-            for st in StudyStage::ALL {
-                let Some(name) = crate::trace::stage_file_name(st) else {
-                    continue;
-                };
+        for ctrl in &ctrls {
+            for name in paper.table3_stages().map(|s| s.name.as_str()) {
                 let par = folder.join(format!("{ctrl}-{name}.par"));
                 if par.is_file() && par.with_extension("scone").is_file() {
                     jobs.push((*seed, ctrl, name, par, rule.clone()));
@@ -270,7 +266,7 @@ fn mechanism_rows(
         .par_iter()
         .map(|(seed, ctrl, name, par, rule)| {
             let r = crate::cpg_figure::cpg_result_of(par, &par.with_extension("scone"), &[], rule);
-            (*seed, *ctrl, *name, par, r)
+            (*seed, ctrl.as_str(), *name, par, r)
         })
         .collect();
     let mut rows = Vec::new();
@@ -303,10 +299,11 @@ fn mechanism_rows(
     Ok(rows)
 }
 
+/// A stage's place among Table III's stages (others last).
 fn stage_rank(s: &str) -> usize {
-    StudyStage::ALL
-        .iter()
-        .position(|x| crate::trace::stage_file_name(*x) == Some(s))
+    crate::spec::paper()
+        .table3_stages()
+        .position(|x| x.name == s)
         .unwrap_or(usize::MAX)
 }
 
@@ -320,12 +317,11 @@ fn attach_survival(r: &mut SeedResult, folder: &Path, notes: &mut Vec<String>) {
     use rayon::prelude::*;
     let mut jobs = Vec::new();
     for (c, sc) in &r.controllers {
-        for st in sc.stages.keys() {
-            let Some(name) = crate::trace::stage_file_name(*st) else {
-                continue;
-            };
-            let par = folder.join(format!("{}-{name}.par", c.to_ascii_lowercase()));
-            jobs.push((c.clone(), *st, par));
+        for st in crate::spec::paper().table3_stages() {
+            if sc.stages.contains_key(&st.name) {
+                let par = folder.join(format!("{}-{}.par", c.to_ascii_lowercase(), st.name));
+                jobs.push((c.clone(), st.name.clone(), par));
+            }
         }
     }
     let got: Vec<_> = jobs
@@ -333,7 +329,7 @@ fn attach_survival(r: &mut SeedResult, folder: &Path, notes: &mut Vec<String>) {
         .map(|(c, st, par)| {
             let scn = par.with_extension("scone");
             let s = if par.is_file() && scn.is_file() {
-                let recorded = r.controllers[c].stages[st].perturbed;
+                let recorded = r.controllers[c].stages[st.as_str()].perturbed;
                 crate::robustness::survival_of(par, &scn).and_then(|s| {
                     // Issue 26: every published result's perturbed copies (as recorded by
                     // the study where it replayed them, else replayed now).
@@ -349,7 +345,7 @@ fn attach_survival(r: &mut SeedResult, folder: &Path, notes: &mut Vec<String>) {
             } else {
                 Ok(None)
             };
-            (c.clone(), *st, par.clone(), s)
+            (c.clone(), st.clone(), par.clone(), s)
         })
         .collect();
     for (c, st, par, s) in got {
@@ -358,7 +354,7 @@ fn attach_survival(r: &mut SeedResult, folder: &Path, notes: &mut Vec<String>) {
                 if let Some(stage) = r
                     .controllers
                     .get_mut(&c)
-                    .and_then(|sc| sc.stages.get_mut(&st))
+                    .and_then(|sc| sc.stages.get_mut(st.as_str()))
                 {
                     stage.survival = Some(x);
                     stage.perturbed = Some(p);
@@ -437,6 +433,7 @@ pub fn write_seeds_report(
     }
     // Issue 26: Table III in the CPG window, and the old whole-run window beside it.
     let whole_dir = out.join(WHOLE_RUN_DIR);
+    let paper = crate::spec::paper();
     let files = write_aggregate(
         &results,
         out,
@@ -450,6 +447,7 @@ pub fn write_seeds_report(
             )),
             ..Default::default()
         },
+        paper,
     )
     .map_err(report_err)?;
     write_aggregate(
@@ -464,6 +462,7 @@ pub fn write_seeds_report(
             ),
             ..Default::default()
         },
+        paper,
     )
     .map_err(report_err)?;
     Ok(SeedsOutcome {
@@ -538,21 +537,18 @@ mod tests {
         let r = seed_result(1, &s1, &mut notes).unwrap();
         let u = &r.controllers["UBG"];
         assert_eq!(u.stages.len(), 2);
-        assert_eq!(u.stages[&StudyStage::TwoStep].source, Source::Replay);
+        assert_eq!(u.stages["two-step"].source, Source::Replay);
         let ur = u.robustness.as_ref().unwrap();
         assert_eq!(
             (ur.walking, ur.of, ur.chosen_generation),
             (Some(8), 10, Some(136))
         );
         let t = &r.controllers["TLU"];
-        assert!(
-            !t.stages.contains_key(&StudyStage::Step2),
-            "not done: missing"
-        );
-        assert_eq!(t.stages[&StudyStage::Step1].attempts, Some(2));
-        assert_eq!(t.stages[&StudyStage::Step3].attempts, Some(3));
-        assert_eq!(t.stages[&StudyStage::Step3].nested_ok, Some(false));
-        assert_eq!(t.stages[&StudyStage::TwoStep].valid, Some(false));
+        assert!(!t.stages.contains_key("step2"), "not done: missing");
+        assert_eq!(t.stages["step1"].attempts, Some(2));
+        assert_eq!(t.stages["step3"].attempts, Some(3));
+        assert_eq!(t.stages["step3"].nested_ok, Some(false));
+        assert_eq!(t.stages["two-step"].valid, Some(false));
         let tr = t.robustness.as_ref().unwrap();
         assert_eq!(tr.chosen_generation, Some(19));
         assert_eq!(tr.reason.as_deref(), Some("newest valid walking"));

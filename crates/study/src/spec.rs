@@ -46,6 +46,56 @@ impl Stage {
             Stage::Optimize { name, .. } | Stage::Robustness { name, .. } => name,
         }
     }
+
+    /// The name of the result it publishes as `<ctrl>-<name>.par` (a reported stage's name,
+    /// [`paper`]), if any.
+    pub fn publishes(&self) -> Option<&'static str> {
+        match *self {
+            Stage::Optimize {
+                publish: Publish::Nothing,
+                ..
+            } => None,
+            Stage::Optimize { name, .. } => Some(name),
+            Stage::Robustness { publish_as, .. } => Some(publish_as),
+        }
+    }
+}
+
+/// The pipeline stage whose `study.json` record holds the result published as
+/// `<ctrl>-<name>.par` (`two-step` → `robustness`, `step1` → `step1`; None for a stage the
+/// pipeline does not run, such as the reflex gait).
+pub fn record_of(name: &str) -> Option<&'static str> {
+    PAPER
+        .iter()
+        .find(|s| s.publishes() == Some(name))
+        .map(Stage::name)
+}
+
+/// The study as the report sees it (`models/study/paper.json`: the controllers, the
+/// reported stages with their labels, the published Table III and the claims, keyed by
+/// stage name), with each stage's `nested_in` taken from [`PAPER`].
+pub fn paper() -> &'static report::Paper {
+    static PAPER_DATA: std::sync::OnceLock<report::Paper> = std::sync::OnceLock::new();
+    PAPER_DATA.get_or_init(|| {
+        // Embedded at build time; `tests::the_paper_data_is_read` reads it.
+        let mut p = report::Paper::from_json(
+            include_str!("../../../models/study/paper.json"),
+            "models/study/paper.json",
+        )
+        .expect("models/study/paper.json is a paper description");
+        for st in &mut p.stages {
+            st.nested_in = PAPER
+                .iter()
+                .find(|s| s.publishes() == Some(&st.name))
+                .and_then(|s| match s {
+                    Stage::Optimize { nested_in, .. } => *nested_in,
+                    Stage::Robustness { .. } => None,
+                })
+                .and_then(|n| PAPER.iter().find(|s| s.name() == n)?.publishes())
+                .map(String::from);
+        }
+        p
+    })
 }
 
 /// The study's pipeline (§3.7–3.8): mimic, full, robustness over 10 switch times (the
@@ -304,6 +354,48 @@ mod tests {
                 .join(format!("../../models/study/{stem}.scone")),
         )
         .unwrap()
+    }
+
+    /// The paper's data: every reported stage is published by a pipeline stage (but the
+    /// reflex gait), the nesting of the velocity steps comes from [`PAPER`], and the values
+    /// read are the paper's (bit for bit the decimal numbers).
+    #[test]
+    fn the_paper_data_is_read() {
+        let p = paper();
+        let names: Vec<&str> = p.stages.iter().map(|s| s.name.as_str()).collect();
+        assert_eq!(names, ["reflex", "two-step", "step1", "step2", "step3"]);
+        for st in &p.stages {
+            assert_eq!(
+                record_of(&st.name).is_none(),
+                st.name == "reflex",
+                "{}",
+                st.name
+            );
+        }
+        assert_eq!(record_of("two-step"), Some("robustness"));
+        assert_eq!(record_of("full"), None);
+        let nested: Vec<Option<&str>> = p.stages.iter().map(|s| s.nested_in.as_deref()).collect();
+        assert_eq!(nested, [None, None, None, Some("step1"), Some("step2")]);
+        assert_eq!(p.published("UBG", "two-step").unwrap().velocity_mps, 1.04);
+        assert_eq!(p.published("tlu", "step3").unwrap().step_length_m, 0.86);
+        let gh = p.published("GH2010", "h0918v3").unwrap();
+        assert_eq!(
+            (gh.velocity_mps, gh.step_frequency_hz, gh.step_length_m),
+            (1.07, 1.79, 0.60)
+        );
+        assert_eq!(p.claims.len(), 5);
+        // Every claim names only known controllers and stages.
+        for c in &p.claims {
+            for t in c.all.iter().flat_map(|x| [&x.greater, &x.than]) {
+                assert!(p.controllers.contains(&t.controller), "{}", c.text);
+                assert!(p.named(&t.stage).is_some(), "{}", c.text);
+                assert!(
+                    t.over.as_ref().is_none_or(|o| p.named(o).is_some()),
+                    "{}",
+                    c.text
+                );
+            }
+        }
     }
 
     /// Issue 26: the decoupled variant sets the penalty in the TLU's mimic and full

@@ -445,7 +445,10 @@ fn write_report_files(
         ));
     }
     md.push('\n');
-    md.push_str(&crate::reference::markdown(rows, &crate::reference::TARGET));
+    md.push_str(&crate::reference::markdown(
+        rows,
+        crate::reference::target(),
+    ));
     let (pmd, pcsv) = (out.join("sweep.md"), out.join("sweep.csv"));
     sim::results::write_atomic(&pmd, md.as_bytes())?;
     sim::results::write_atomic(&pcsv, csv.as_bytes())?;

@@ -20,7 +20,7 @@
 //!   strike), one toe-off per stride;
 //! - `summary`: the objective's gait summary.
 
-use report::{GaitEvent, GaitSummary, GaitTrace, MuscleTrace, ReportError, Series, StudyStage};
+use report::{GaitEvent, GaitSummary, GaitTrace, MuscleTrace, ReportError, Series};
 use serde_json::{json, Value};
 use sim::{Error, Evaluation, Frame, Observer, Result, Scenario, SimulationObjective, Warning};
 use std::path::{Path, PathBuf};
@@ -46,10 +46,12 @@ pub struct Labels {
 
 /// Controller and stage read off a name such as `ubg-two-step` (→ `UBG`, `two-step`),
 /// `tlu-step1` (→ `TLU`, `step1`) or `gh2010-h0918v3` (→ `GH2010`, `reflex`): the first
-/// `-`/`_`-separated word is the controller (upper case); the stage is the study stage the rest
-/// names (`two-step`, `step1`–`step3`), `reflex` for a reflex controller (`gh2010`, `reflex`),
-/// else the rest as written (`run` when there is none).
+/// `-`/`_`-separated word is the controller (upper case); the stage is the name of the
+/// reported stage the rest names ([`crate::spec::paper`]: `two-step`, `step1`–`step3`), a
+/// single-controller stage the controller word names (`gh2010`, `reflex` → `reflex`), else
+/// the rest as written (`run` when there is none).
 pub fn labels_from_name(name: &str) -> (String, String) {
+    let paper = crate::spec::paper();
     let name = name.trim();
     let (first, rest) = match name.find(['-', '_', ' ']) {
         Some(i) => (&name[..i], &name[i + 1..]),
@@ -60,32 +62,15 @@ pub fn labels_from_name(name: &str) -> (String, String) {
     } else {
         first.to_ascii_uppercase()
     };
-    let stage = match StudyStage::parse(rest).or_else(|| {
-        // Only the controller word may name the reflex stage (`gh2010`, `reflex`).
-        StudyStage::parse(first).filter(|s| *s == StudyStage::Reflex)
+    let stage = match paper.stage(rest).or_else(|| {
+        // Only the controller word may name a single-controller stage (`gh2010`, `reflex`).
+        paper.stage(first).filter(|s| s.controller.is_some())
     }) {
-        Some(s) => stage_name(s).to_string(),
+        Some(s) => s.name.clone(),
         None if rest.is_empty() => "run".to_string(),
         None => rest.to_string(),
     };
     (controller, stage)
-}
-
-/// The file-name form of a study stage's result (`two-step`, `step1` …; None for the
-/// reflex gait, which has no `<ctrl>-<stage>.par`).
-pub fn stage_file_name(s: StudyStage) -> Option<&'static str> {
-    (s != StudyStage::Reflex).then(|| stage_name(s))
-}
-
-/// The canonical file-name form of a study stage.
-fn stage_name(s: StudyStage) -> &'static str {
-    match s {
-        StudyStage::Reflex => "reflex",
-        StudyStage::TwoStep => "two-step",
-        StudyStage::Step1 => "step1",
-        StudyStage::Step2 => "step2",
-        StudyStage::Step3 => "step3",
-    }
 }
 
 /// Labels of the trace of `par`: the overrides, else read off the file name (for a generation
