@@ -313,8 +313,9 @@ pub struct PhaseLag {
 }
 
 /// Share of each path in a muscle's excitation over the record: ∫|path| / ∫(|motor| +
-/// |reflex| + |vestibular|) [-] (0 each for a muscle without excitation).
-#[derive(Clone, Debug, PartialEq)]
+/// |reflex| + |vestibular|) [-] (0 each for a muscle without excitation). Serialized as
+/// `replay --json` writes it; `report` reads it back.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct ExcitationShare {
     pub muscle: String,
     pub cpg: f64,
@@ -758,8 +759,8 @@ pub struct SwitchOutcome {
     pub periodic: bool,
 }
 
-/// One test of the rule.
-#[derive(Clone, Debug, PartialEq)]
+/// One test of the rule (serialized as `replay --json` writes it; `report` reads it back).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Check {
     /// `full_duration`, `min_velocity`, `periodicity`, or `rhythm:<neuron>`.
     pub name: String,

@@ -6,6 +6,7 @@
 //! numbers as `replay --json`'s `cpg`); this module knows no physics.
 
 use crate::error::Result;
+use serde::{Deserialize, Deserializer};
 use std::fmt::Write;
 use std::path::Path;
 
@@ -54,17 +55,27 @@ pub struct HalfCentreRow {
     pub estimate_hz: Option<f64>,
 }
 
-/// Share of each path in a muscle's excitation [-].
-#[derive(Debug, Clone, PartialEq)]
+/// JSON has no NaN (serde_json writes a non-finite number as null): read null back as NaN.
+fn nan_if_null<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// Share of each path in a muscle's excitation [-]: `neuro::diagnostics::ExcitationShare`
+/// as `replay --json` writes it (serde).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
 pub struct ShareRow {
     pub muscle: String,
+    #[serde(deserialize_with = "nan_if_null")]
     pub cpg: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub reflex: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub vestibular: f64,
 }
 
-/// One check of the validity rule.
-#[derive(Debug, Clone, PartialEq)]
+/// One check of the validity rule: `neuro::diagnostics::Check` as `replay --json` writes
+/// it (serde).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
 pub struct CheckRow {
     pub name: String,
     pub passed: bool,
@@ -72,13 +83,16 @@ pub struct CheckRow {
 }
 
 /// Was the entrained CPG periodic at the switch (the `switch = periodic` criterion)?
-#[derive(Debug, Clone, PartialEq)]
+/// `sim::cpg::SwitchCheck` as `replay --json` writes it (serde).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
 pub struct SwitchRow {
     /// Switch time [s].
+    #[serde(deserialize_with = "nan_if_null")]
     pub time_s: f64,
     pub periodic_at_switch: bool,
     /// Converged strides required and the relative tolerance [-].
     pub strides: usize,
+    #[serde(deserialize_with = "nan_if_null")]
     pub tolerance: f64,
     pub strides_checked: usize,
     pub converged_in_a_row: usize,

@@ -18,7 +18,9 @@ use serde_json::{json, Value};
 /// onsets within `tolerance` of each neuron's per-stride range, and the stride period within
 /// `tolerance`, for `strides` strides in a row), applied to the CPG entrained before a
 /// switch, whatever the switch rule. A diagnostic: the switch itself is unchanged.
-#[derive(Clone, Debug, PartialEq)]
+/// Serialized (serde) as `replay --json`'s and `study.json`'s `cpg.switch`, field by field;
+/// `report::cpg_table::SwitchRow` reads it back.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct SwitchCheck {
     /// Time of the first control step the CPG drove [s].
     pub time_s: f64,
@@ -269,7 +271,8 @@ fn analysis_json(a: &neuro::SignalAnalysis) -> Value {
 /// The report as JSON: `valid`, `checks`, `free_frequency_hz`, `entrained_frequency_hz`,
 /// `stride_frequency_hz`, `periodicity`, per neuron `gait` / `free` analyses of u and of
 /// the output y, `phase_lags`, `half_centres`, `excitation_shares`, and `switch` (null
-/// without a SwitchController; [`switch_json`]).
+/// without a SwitchController). `checks`, `excitation_shares` and `switch` are the records
+/// themselves (serde: `neuro::diagnostics::{Check, ExcitationShare}`, [`SwitchCheck`]).
 pub fn cpg_json(r: &CpgReport) -> Value {
     let d = &r.diagnostics;
     let neurons: Vec<Value> = d
@@ -310,20 +313,9 @@ pub fn cpg_json(r: &CpgReport) -> Value {
             })
         })
         .collect();
-    let shares: Vec<Value> = d
-        .shares
-        .iter()
-        .map(|s| json!({ "muscle": s.muscle, "cpg": s.cpg, "reflex": s.reflex, "vestibular": s.vestibular }))
-        .collect();
-    let checks: Vec<Value> = r
-        .validity
-        .checks
-        .iter()
-        .map(|c| json!({ "name": c.name, "passed": c.passed, "detail": c.detail }))
-        .collect();
     json!({
         "valid": r.validity.valid,
-        "checks": checks,
+        "checks": r.validity.checks,
         "cpg_drives_from_s": r.record.t.first(),
         "free_frequency_hz": d.free_frequency,
         "entrained_frequency_hz": d.entrained_frequency,
@@ -336,8 +328,8 @@ pub fn cpg_json(r: &CpgReport) -> Value {
         "neurons": neurons,
         "phase_lags": lags,
         "half_centres": hcs,
-        "excitation_shares": shares,
-        "switch": r.switch.as_ref().map_or(Value::Null, switch_json),
+        "excitation_shares": d.shares,
+        "switch": r.switch,
         "mechanism": mechanism_json(&r.mechanism),
     })
 }
@@ -405,23 +397,6 @@ pub fn mechanism_json(m: &Mechanism) -> Value {
     })
 }
 
-/// [`SwitchCheck`] as JSON: `time_s`, `periodic_at_switch`, `strides`, `tolerance`,
-/// `strides_checked`, `converged_in_a_row`, `worst_neuron`, `worst_deviation`,
-/// `worst_period_change`.
-pub fn switch_json(s: &SwitchCheck) -> Value {
-    json!({
-        "time_s": s.time_s,
-        "periodic_at_switch": s.periodic_at_switch,
-        "strides": s.strides,
-        "tolerance": s.tolerance,
-        "strides_checked": s.strides_checked,
-        "converged_in_a_row": s.converged_in_a_row,
-        "worst_neuron": s.worst_neuron,
-        "worst_deviation": s.worst_deviation,
-        "worst_period_change": s.worst_period_change,
-    })
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -454,9 +429,31 @@ mod tests {
             .values_for(&o.space);
         let (_, r) = o.cpg_report(&v, &ValidityRule::default(), None).unwrap();
         let r = r.expect("the TLU drives from the switch on");
+        // The serde form is the JSON that was written by hand before (issue 29).
+        let s = r.switch.as_ref().unwrap();
         assert_eq!(
             cpg_json(&r)["switch"],
-            switch_json(r.switch.as_ref().unwrap())
+            json!({
+                "time_s": s.time_s,
+                "periodic_at_switch": s.periodic_at_switch,
+                "strides": s.strides,
+                "tolerance": s.tolerance,
+                "strides_checked": s.strides_checked,
+                "converged_in_a_row": s.converged_in_a_row,
+                "worst_neuron": s.worst_neuron,
+                "worst_deviation": s.worst_deviation,
+                "worst_period_change": s.worst_period_change,
+            })
+        );
+        let c = &r.validity.checks[0];
+        assert_eq!(
+            cpg_json(&r)["checks"][0],
+            json!({ "name": c.name, "passed": c.passed, "detail": c.detail })
+        );
+        let m = &r.diagnostics.shares[0];
+        assert_eq!(
+            cpg_json(&r)["excitation_shares"][0],
+            json!({ "muscle": m.muscle, "cpg": m.cpg, "reflex": m.reflex, "vestibular": m.vestibular })
         );
         r.switch.unwrap()
     }

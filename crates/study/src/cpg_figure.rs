@@ -121,16 +121,7 @@ pub fn cpg_table_of(r: &CpgReport, title: &str) -> CpgTable {
     CpgTable {
         title: title.to_string(),
         valid: r.validity.valid,
-        checks: r
-            .validity
-            .checks
-            .iter()
-            .map(|c| CheckRow {
-                name: c.name.clone(),
-                passed: c.passed,
-                detail: c.detail.clone(),
-            })
-            .collect(),
+        checks: read_back(&r.validity.checks),
         free_frequency_hz: d.free_frequency,
         entrained_frequency_hz: d.entrained_frequency,
         stride_frequency_hz: d.stride_frequency,
@@ -182,29 +173,20 @@ pub fn cpg_table_of(r: &CpgReport, title: &str) -> CpgTable {
                 estimate_hz: h.estimate_hz,
             })
             .collect(),
-        shares: d
-            .shares
-            .iter()
-            .map(|s| ShareRow {
-                muscle: s.muscle.clone(),
-                cpg: s.cpg,
-                reflex: s.reflex,
-                vestibular: s.vestibular,
-            })
-            .collect(),
-        switch: r.switch.as_ref().map(|s| SwitchRow {
-            time_s: s.time_s,
-            periodic_at_switch: s.periodic_at_switch,
-            strides: s.strides,
-            tolerance: s.tolerance,
-            strides_checked: s.strides_checked,
-            converged_in_a_row: s.converged_in_a_row,
-            worst_neuron: s.worst_neuron.clone(),
-            worst_deviation: s.worst_deviation,
-            worst_period_change: s.worst_period_change,
-        }),
+        shares: read_back(&d.shares),
+        switch: read_back(&r.switch),
         mechanism: Some(mechanism_table(&r.mechanism)),
     }
+}
+
+/// A record of `sim`/`neuro` as `report` reads it: through its serde form, the JSON of
+/// `replay --json` (issue 29: one record per concept, no field-by-field copy). The two
+/// sides are one set of field names (`tests::the_diagnostics_table_holds_the_numbers_of_
+/// replay_json` compares them), so reading back cannot fail but by a programming error.
+fn read_back<T: serde::de::DeserializeOwned>(record: &impl serde::Serialize) -> T {
+    serde_json::to_value(record)
+        .and_then(serde_json::from_value)
+        .expect("report reads the record sim and neuro serialize")
 }
 
 /// The report's mechanism section of a measured mechanism (issue 26).
