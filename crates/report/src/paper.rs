@@ -150,10 +150,10 @@ fn squash(s: &str) -> String {
 }
 
 impl Paper {
-    /// A paper from its JSON text (`name` for errors).
+    /// A paper from its JSON text (`name`: the file, for errors, which give line and column).
     pub fn from_json(text: &str, name: &str) -> Result<Paper> {
-        serde_json::from_str(text).map_err(|e| ReportError::BadTrace {
-            label: name.to_string(),
+        serde_json::from_str(text).map_err(|e| ReportError::Json {
+            path: name.into(),
             msg: format!("not a paper description: {e}"),
         })
     }

@@ -656,7 +656,12 @@ fn study_reference_rows_and_stage_names() {
     assert!(rank.windows(2).all(|w| w[0] < w[1]), "{rank:?}");
     // A data file that is not one is an error naming it.
     let e = Paper::from_json("{\"controllers\": 1}", "bad.json").unwrap_err();
-    assert!(e.to_string().contains("bad.json"), "{e}");
+    assert!(
+        e.to_string()
+            .starts_with("bad.json: not a paper description")
+            && e.to_string().contains("line 1"),
+        "{e}"
+    );
 }
 
 #[path = "support/chromium.rs"]
