@@ -569,11 +569,11 @@ struct NetBuilder<'c, 'p, 'i> {
 
 impl NetBuilder<'_, '_, '_> {
     fn par(&mut self, at: &Node, name: &str, class: ParClass) -> zml::Result<f64> {
-        let spec = at.text()?.to_string();
+        let spec = at.text()?;
         if self.free.frees(class) {
-            self.ctx.get_spec(at, name, &spec)
+            self.ctx.get_spec(at, name, spec)
         } else {
-            self.ctx.get_fixed(at, name, &spec)
+            self.ctx.get_fixed(at, name, spec)
         }
     }
 

@@ -1,7 +1,7 @@
 //! Parameter requests with SCONE's naming: a prefix stack (`S00011.`, `T-S.`) and the
 //! controller's own `auto_std_*` (scone-semantics.md §2.3, §4.1).
 
-use optim::{parse_spec, AutoStd, Params, Spec};
+use optim::{AutoStd, Params, Request};
 use zml::Node;
 
 /// What builders hold while they create parameters.
@@ -61,27 +61,34 @@ impl<'a> ParCtx<'a> {
     }
 
     /// The value of parameter `<prefix><name>` written as `spec`; errors are located at `at`.
-    /// The spec is parsed once, with this controller's auto std, and handed on typed.
+    /// The spec is parsed once, with this controller's auto std, and handed on typed; a
+    /// compiled point ([`optim::Compiled`]) answers without it being parsed again.
     pub fn get_spec(&mut self, at: &Node, name: &str, spec: &str) -> zml::Result<f64> {
-        let parsed = parse_spec(spec, self.auto).map_err(|e| at.error(e))?;
-        self.get_parsed(at, name, &parsed)
-    }
-
-    fn get_parsed(&mut self, at: &Node, name: &str, spec: &Spec) -> zml::Result<f64> {
-        let full = format!("{}{}", self.prefix, name);
-        self.params
-            .get(&full, spec)
-            .map_err(|e| at.error(format!("parameter `{full}`: {e}")))
+        self.request(at, name, spec, false)
     }
 
     /// Like [`ParCtx::get_spec`] but the parameter is fixed at its mean (a constant);
     /// it is still requested by its full name, so a caller's `Params` may supply it.
     pub fn get_fixed(&mut self, at: &Node, name: &str, spec: &str) -> zml::Result<f64> {
-        let fixed = match parse_spec(spec, self.auto).map_err(|e| at.error(e))? {
-            Spec::Free { mean, .. } => Spec::Const(mean),
-            s => s,
+        self.request(at, name, spec, true)
+    }
+
+    fn request(&mut self, at: &Node, name: &str, text: &str, fixed: bool) -> zml::Result<f64> {
+        let req = Request {
+            prefix: &self.prefix,
+            name,
+            text,
+            auto: self.auto,
+            fixed,
         };
-        self.get_parsed(at, name, &fixed)
+        if let Some(v) = self.params.compiled(&req) {
+            return Ok(v);
+        }
+        let parsed = req.spec().map_err(|e| at.error(e))?;
+        let full = format!("{}{}", self.prefix, name);
+        self.params
+            .get(&full, &parsed)
+            .map_err(|e| at.error(format!("parameter `{full}`: {e}")))
     }
 
     /// Parameter `name` from the optional child `key` of `node`, else the constant `default`.
@@ -93,10 +100,7 @@ impl<'a> ParCtx<'a> {
         default: f64,
     ) -> zml::Result<f64> {
         match node.get(key) {
-            Some(c) => {
-                let t = c.text()?.to_string();
-                self.get_spec(c, name, &t)
-            }
+            Some(c) => self.get_spec(c, name, c.text()?),
             None => Ok(default),
         }
     }

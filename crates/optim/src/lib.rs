@@ -1,6 +1,7 @@
 //! optim: CMA-ES and named parameter sets. Knows nothing about gait.
 //!
 //! - [`params`]: SCONE's `mean~std<min,max>` parameters, [`Params`], [`SearchPoint`].
+//! - [`compiled`]: a build's parameter requests resolved to indices once ([`Compiled`]).
 //! - [`strategy`]: Hansen's default constants (λ, μ, weights, learning rates).
 //! - [`cma`]: the (μ/μ_w, λ)-CMA-ES: [`Cma::ask`] / [`Cma::tell`], checkpoints, IPOP.
 //! - [`bounds`]: reflection / resampling / clamping at the parameter bounds.
@@ -31,6 +32,7 @@
 pub mod bench;
 pub mod bounds;
 pub mod cma;
+pub mod compiled;
 pub mod error;
 pub mod lstsq;
 pub mod minimize;
@@ -42,12 +44,13 @@ pub mod testfns;
 
 pub use bounds::BoundaryHandling;
 pub use cma::{Best, Candidate, Cma, CmaSettings, GenerationReport, Ipop, RestartRecord};
+pub use compiled::{Compiled, CompiledPoint, Compiler};
 pub use error::{Error, Result};
 pub use minimize::{evaluate_population, evaluate_population_with, minimize, MinimizeResult};
 pub use par::{
     apply_par, matches_pattern, ParApplied, ParEntry, ParFile, ParInit, ParMatch, ParSource,
     ParWarning,
 };
-pub use params::{parse_spec, AutoStd, ParInfo, Params, SearchPoint, Spec};
+pub use params::{parse_spec, AutoStd, ParInfo, Params, Request, SearchPoint, Spec};
 pub use stop::{Progress, StopReason, StopSettings};
 pub use strategy::Strategy;

@@ -148,12 +148,50 @@ pub fn parse_spec(text: &str, auto: AutoStd) -> Result<Spec, String> {
     })
 }
 
+/// A parameter written as text, as a builder asks for it before parsing the text
+/// ([`Params::compiled`]); the full name is `prefix` + `name`.
+#[derive(Clone, Copy, Debug)]
+pub struct Request<'a> {
+    pub prefix: &'a str,
+    pub name: &'a str,
+    /// The spec as written (`~1<0,2>`, `0.5`, `other.KL`).
+    pub text: &'a str,
+    /// The `auto_std_*` the text is parsed with.
+    pub auto: AutoStd,
+    /// The parameter is fixed at its mean (a free spec read as a constant).
+    pub fixed: bool,
+}
+
+impl Request<'_> {
+    /// The spec this request stands for (what [`Params::get`] is then given).
+    pub fn spec(&self) -> Result<Spec, String> {
+        let s = parse_spec(self.text, self.auto)?;
+        Ok(match s {
+            Spec::Free { mean, .. } if self.fixed => Spec::Const(mean),
+            s => s,
+        })
+    }
+
+    pub(crate) fn is(&self, full: &str) -> bool {
+        full.len() == self.prefix.len() + self.name.len()
+            && full.starts_with(self.prefix)
+            && full.ends_with(self.name)
+    }
+}
+
 /// What model builders ask for parameters (SCONE's `Params`). The spec is already parsed
 /// (with the builder's own `auto_std_*`), so it is never formatted back to text.
 pub trait Params {
     /// The value of the parameter `name` written as `spec`: a constant, the
     /// search point's value for a known name, or a newly registered parameter.
     fn get(&mut self, name: &str, spec: &Spec) -> Result<f64, String>;
+
+    /// The value of `req` when this point resolved it at load ([`crate::Compiled`]):
+    /// then the builder neither parses the text nor calls [`Params::get`]. `None`: parse
+    /// it ([`Request::spec`]) and call [`Params::get`].
+    fn compiled(&mut self, _req: &Request) -> Option<f64> {
+        None
+    }
 }
 
 /// A parameter space and one point in it. Builders call [`Params::get`]; on

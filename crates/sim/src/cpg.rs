@@ -178,20 +178,16 @@ pub struct CpgReport {
 }
 
 impl CpgReport {
-    /// Diagnoses a record of the objective's CPG (built for `values`) and applies `rule`.
+    /// Diagnoses a record of the objective's CPG `cpg` (the one that ran: the diagnostics
+    /// read its network and initial state, which a run does not change) and applies `rule`.
     pub fn new(
         obj: &SimulationObjective,
-        values: &[f64],
+        cpg: &neuro::CpgController,
         record: CpgRecord,
         switch: Option<SwitchCheck>,
         ev: &Evaluation,
         rule: &ValidityRule,
-    ) -> Result<Option<CpgReport>> {
-        let mut sp = obj.point(values);
-        let (_, ctrl, _) = obj.build(&mut sp)?;
-        let Some(cpg) = neuro::cpg_of(ctrl.as_ref()) else {
-            return Ok(None);
-        };
+    ) -> CpgReport {
         let diagnostics = neuro::diagnose(cpg, &record, &DiagnosticsSettings::default());
         let gait = GaitOutcome {
             duration: ev.summary.duration_s,
@@ -219,14 +215,14 @@ impl CpgReport {
                 .extend(neuro::mechanism::decoupling_checks(&d, &mechanism));
             validity.valid = validity.checks.iter().all(|c| c.passed);
         }
-        Ok(Some(CpgReport {
+        CpgReport {
             record,
             diagnostics,
             validity,
             rule: rule.clone(),
             switch,
             mechanism,
-        }))
+        }
     }
 }
 
@@ -240,13 +236,14 @@ impl SimulationObjective {
         observer: Option<&mut dyn Observer>,
     ) -> Result<(Evaluation, Option<CpgReport>)> {
         let mut rec = CpgObserver::new(&self.info);
-        let ev = match observer {
-            Some(o) => self.simulate(values, Some(&mut Tee(o, &mut rec)))?,
-            None => self.simulate(values, Some(&mut rec))?,
+        let keep = |ep: crate::episode::Episode<'_>| ep.into_controller();
+        let (ev, ctrl) = match observer {
+            Some(o) => self.simulate_then(values, Some(&mut Tee(o, &mut rec)), keep)?,
+            None => self.simulate_then(values, Some(&mut rec), keep)?,
         };
-        let report = match rec.record {
-            Some(r) => CpgReport::new(self, values, r, rec.switch, &ev, rule)?,
-            None => None,
+        let report = match (rec.record, neuro::cpg_of(ctrl.as_ref())) {
+            (Some(r), Some(cpg)) => Some(CpgReport::new(self, cpg, r, rec.switch, &ev, rule)),
+            _ => None,
         };
         Ok((ev, report))
     }

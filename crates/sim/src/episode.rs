@@ -94,8 +94,7 @@ impl<'o> Episode<'o> {
         cancel: Option<&'o std::sync::atomic::AtomicBool>,
     ) -> Result<Self> {
         let model = &obj.model;
-        let mut sp = obj.point(values);
-        let (built, ctrl, bounds) = obj.build(&mut sp)?;
+        let (built, ctrl, bounds) = obj.build_for_run(values)?;
         // A sample may carry a free delay longer than the run (a failed evaluation).
         neuro::validate_delays(ctrl.as_ref(), obj.config.max_duration, obj.dt)?;
         let mut sim = Simulation::new(
@@ -261,6 +260,11 @@ impl<'o> Episode<'o> {
     }
 
     /// The objective simulated.
+    /// The controller, after the episode (it ran every step of it).
+    pub fn into_controller(self) -> Box<dyn neuro::Controller> {
+        self.sim.into_controller()
+    }
+
     pub fn objective(&self) -> &'o SimulationObjective {
         self.obj
     }
@@ -355,12 +359,37 @@ impl SimulationObjective {
         &self,
         values: &[f64],
         extra: &[crate::perturbation::PerturbationSpec],
-        mut observer: Option<&mut dyn Observer>,
+        observer: Option<&mut dyn Observer>,
         cancel: Option<&AtomicBool>,
     ) -> Result<Evaluation> {
+        self.run_episode_then(values, extra, observer, cancel, |ep| drop(ep))
+            .map(|(e, ())| e)
+    }
+
+    /// [`SimulationObjective::simulate`], handing the ended episode to `then` (which may
+    /// keep its controller: [`Episode::into_controller`]).
+    pub(crate) fn simulate_then<T>(
+        &self,
+        values: &[f64],
+        observer: Option<&mut dyn Observer>,
+        then: impl FnOnce(Episode<'_>) -> T,
+    ) -> Result<(Evaluation, T)> {
+        let cancel = observer.as_ref().and_then(|o| o.cancel_flag());
+        self.run_episode_then(values, &[], observer, cancel.as_deref(), then)
+    }
+
+    fn run_episode_then<T>(
+        &self,
+        values: &[f64],
+        extra: &[crate::perturbation::PerturbationSpec],
+        mut observer: Option<&mut dyn Observer>,
+        cancel: Option<&AtomicBool>,
+        then: impl FnOnce(Episode<'_>) -> T,
+    ) -> Result<(Evaluation, T)> {
         let mut ep = Episode::watching(self, values, extra, cancel)?;
         while !ep.step(Inputs::Controller, observer.as_deref_mut())? {}
-        Ok(ep.evaluation())
+        let ev = ep.evaluation();
+        Ok((ev, then(ep)))
     }
 }
 

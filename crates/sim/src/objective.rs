@@ -23,7 +23,8 @@ use crate::paths;
 use crate::scenario::{matches_any, Scenario, SimulationConfig};
 use optim::{ParEntry, ParInfo, Params, SearchPoint};
 use std::path::Path;
-use std::sync::atomic::AtomicBool;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+use std::sync::Mutex;
 use zml::{Node, Side};
 
 /// A simulation objective with a `.par` applied ([`SimulationObjective::with_par`]).
@@ -210,7 +211,20 @@ pub struct SimulationObjective {
     /// adds), run beside [`SimulationObjective::controller`].
     pub perturbations: Vec<crate::perturbation::PerturbationSpec>,
     pub(crate) warnings: Vec<Warning>,
+    /// The controller's (and the initial state's) parameter requests, each name resolved
+    /// to an index of [`SimulationObjective::space`] once, at load: what every evaluation's
+    /// build reads its values from.
+    compiled: optim::Compiled,
+    /// The last point [`SimulationObjective::check_point`] built, for the evaluation of the
+    /// same values that follows it (a replay checks its point, then simulates it).
+    checked: Mutex<Option<(Vec<f64>, Built)>>,
+    /// Controllers built so far ([`SimulationObjective::controller_builds`]).
+    builds: AtomicUsize,
 }
+
+/// What a build at a point makes: the initial state, the controller and the excitation
+/// bounds.
+pub(crate) type Built = (plant::State, Box<dyn neuro::Controller>, Option<(f64, f64)>);
 
 /// The `.osim` loader's warnings (unknown elements, disabled forces, locks).
 pub(crate) fn osim_warnings(model: &plant::Model) -> Vec<Warning> {
@@ -329,11 +343,17 @@ impl SimulationObjective {
             dt,
             perturbations,
             warnings: state_warnings.into_iter().map(Warning::new).collect(),
+            compiled: optim::Compiled::default(),
+            checked: Mutex::new(None),
+            builds: AtomicUsize::new(0),
         };
         obj.warnings.extend(model_warnings);
-        // Register the space: build everything once with an empty search point.
+        // Register the space: build everything once with an empty search point, recording
+        // the requests so that every later build reads them by index.
         let mut sp = SearchPoint::new();
-        let (state, ctrl, _) = obj.build(&mut sp)?;
+        let mut compiler = optim::Compiler::new(&mut sp);
+        let (state, ctrl, _) = obj.build(&mut compiler)?;
+        obj.compiled = compiler.finish();
         neuro::validate_delays(ctrl.as_ref(), obj.config.max_duration, obj.dt)?;
         obj.measure
             .check_cpg(neuro::cpg_of(ctrl.as_ref()).is_some())?;
@@ -348,10 +368,7 @@ impl SimulationObjective {
     }
 
     /// Initial state, controller and excitation bounds for the search point `sp`.
-    pub(crate) fn build(
-        &self,
-        sp: &mut SearchPoint,
-    ) -> Result<(plant::State, Box<dyn neuro::Controller>, Option<(f64, f64)>)> {
+    pub(crate) fn build(&self, sp: &mut dyn Params) -> Result<Built> {
         let mcfg = &self.config.model;
         let model = &self.model;
         let mut state = self.base_state;
@@ -389,6 +406,7 @@ impl SimulationObjective {
             None => None,
         };
         // 2. Controller parameters.
+        self.builds.fetch_add(1, Ordering::Relaxed);
         let ctrl = neuro::build_controller(&self.controller, &self.info, sp)?;
         // 3. Initial load (height fit), then muscle equilibrium at the final pose.
         if mcfg.initial_load > 0.0 {
@@ -479,12 +497,46 @@ impl SimulationObjective {
     }
 
     /// Builds the initial state and controller at `values` and checks their delays
-    /// against the run, without simulating.
+    /// against the run, without simulating. The build is kept for the next evaluation of
+    /// the same values ([`SimulationObjective::build_for_run`]).
     pub fn check_point(&self, values: &[f64]) -> Result<()> {
-        let mut sp = SearchPoint::with_values(self.space.clone(), values.to_vec());
-        let (_, ctrl, _) = self.build(&mut sp)?;
-        neuro::validate_delays(ctrl.as_ref(), self.config.max_duration, self.dt)?;
+        let built = self.build_at(values)?;
+        neuro::validate_delays(built.1.as_ref(), self.config.max_duration, self.dt)?;
+        *self.checked.lock().unwrap_or_else(|e| e.into_inner()) = Some((values.to_vec(), built));
         Ok(())
+    }
+
+    /// The build at `values` (one per [`SimulationObjective::space`] entry), from the
+    /// requests compiled at load.
+    pub(crate) fn build_at(&self, values: &[f64]) -> Result<Built> {
+        if self.compiled.space().len() == self.space.len() {
+            self.build(&mut self.compiled.at(values))
+        } else {
+            // The public space was changed after load: by name, as before.
+            self.build(&mut self.point(values))
+        }
+    }
+
+    /// The build an evaluation of `values` runs: the one [`SimulationObjective::check_point`]
+    /// just made for the same values (bit for bit), else a new one.
+    pub(crate) fn build_for_run(&self, values: &[f64]) -> Result<Built> {
+        let same = |v: &[f64]| {
+            v.len() == values.len()
+                && v.iter()
+                    .zip(values)
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+        };
+        let kept = {
+            let mut c = self.checked.lock().unwrap_or_else(|e| e.into_inner());
+            match c.as_ref() {
+                Some((v, _)) if same(v) => c.take().map(|(_, b)| b),
+                _ => None,
+            }
+        };
+        match kept {
+            Some(b) => Ok(b),
+            None => self.build_at(values),
+        }
     }
 
     pub fn point_from_par(&self, par: &Path) -> Result<(Vec<f64>, Vec<String>)> {
@@ -545,6 +597,11 @@ impl SimulationObjective {
     /// Simulated time limit [s].
     pub fn max_duration(&self) -> f64 {
         self.config.max_duration
+    }
+
+    /// How many controllers this objective has built (at load and for its evaluations).
+    pub fn controller_builds(&self) -> usize {
+        self.builds.load(Ordering::Relaxed)
     }
 }
 
@@ -648,6 +705,37 @@ mod tests {
         assert_eq!(symmetric_state_name("hip_flexion_l_u"), "hip_flexion_u");
         assert_eq!(symmetric_state_name("pelvis_tilt_u"), "pelvis_tilt_u");
         assert_eq!(symmetric_state_name("pelvis_tx"), "pelvis_tx");
+    }
+
+    /// What `replay` does (the objective at a `.par` or at its initial point, then the
+    /// simulation with the CPG report): the controller is built once at load and once for
+    /// the evaluation.
+    #[test]
+    fn a_replay_builds_its_controller_once() {
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let short = [Override::parse("CmaOptimizer.SimulationObjective.max_duration=0.2").unwrap()];
+        let rule = neuro::ValidityRule::default();
+        let cpg = Scenario::load_with(&root.join("models/cpg-ubg-h0918v3.scone"), &short).unwrap();
+        let p = SimulationObjective::at_initial_point(cpg).unwrap();
+        assert_eq!(
+            p.objective.controller_builds(),
+            2,
+            "load and the point's check"
+        );
+        let (_, report) = p.objective.cpg_report(&p.values, &rule, None).unwrap();
+        assert!(report.is_some(), "a CPG controller");
+        assert_eq!(p.objective.controller_builds(), 2, "builds per replay");
+        // Every request of a build is answered from the table compiled at load.
+        let o = &p.objective;
+        let mut point = o.compiled.at(&p.values);
+        o.build(&mut point).unwrap();
+        assert!(point.on_table(), "no request left the compiled table");
+        assert_eq!(point.answered(), o.compiled.len());
+        assert!(o.compiled.len() >= o.space.len() && !o.space.is_empty());
+        let gh = Scenario::load_with(&root.join("models/gh2010-h0918v3.scone"), &short).unwrap();
+        let p = SimulationObjective::with_par(gh, &root.join("models/gh2010-h0918v3.par")).unwrap();
+        p.objective.cpg_report(&p.values, &rule, None).unwrap();
+        assert_eq!(p.objective.controller_builds(), 2, "builds per replay");
     }
 
     #[test]

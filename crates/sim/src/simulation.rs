@@ -294,4 +294,9 @@ impl<'m> Simulation<'m> {
     pub fn controller(&self) -> &dyn neuro::Controller {
         self.controller.as_ref()
     }
+
+    /// The controller, after the run (e.g. the CPG whose record is diagnosed).
+    pub fn into_controller(self) -> Box<dyn neuro::Controller> {
+        self.controller
+    }
 }
