@@ -10,6 +10,9 @@ pub(crate) fn describe(e: &sim::Error) -> String {
             return "interrupted: checkpoint written; continue with --resume".into()
         }
         sim::Error::Refused(r) => r,
+        sim::Error::ExecutorUnavailable { executor, why } => {
+            return format!("--executor {executor}: {why}")
+        }
         e => return e.to_string(),
     };
     match r {
@@ -59,6 +62,24 @@ pub(crate) fn describe(e: &sim::Error) -> String {
         ),
         Refusal::BenchDuration { seconds } => format!("--duration {seconds}: must be > 0 [s]"),
         Refusal::BenchRepeats => "--repeat 0: must be ≥ 1".into(),
+        Refusal::Seeds { text, why } => format!("--seeds `{text}`: {why}"),
+        Refusal::NoStageScenario {
+            path,
+            controller,
+            stage,
+        } => format!(
+            "{}: no such scenario (controller `{controller}`, stage `{stage}`; see --scenarios)",
+            path.display()
+        ),
+        Refusal::HoldsOther { path, what } => {
+            format!("{}: holds {what}; use another --out", path.display())
+        }
+        Refusal::TraceDuration { seconds } => {
+            format!("--max-duration {seconds}: must be a finite number of seconds > 0")
+        }
+        Refusal::PlanChanged { jobs, planned } => format!(
+            "the battery now has {jobs} jobs, the plan {planned}: plan it again (another --out)"
+        ),
     }
 }
 

@@ -135,6 +135,10 @@ pub enum Error {
     /// flags, [`Refusal`]'s text does not): exit status and handling as [`Error::Input`].
     #[error("{0}")]
     Refused(Refusal),
+    /// The executor `executor` (e.g. `slurm`) cannot be used here (`why`): a failure while
+    /// running, as [`Error::Runtime`]; a front end names its own option for it.
+    #[error("{executor} executor: {why}")]
+    ExecutorUnavailable { executor: String, why: String },
 }
 
 /// Bad input with typed data, worded without naming any caller's option; a front end
@@ -181,6 +185,40 @@ pub enum Refusal {
     /// A benchmark with no repeat.
     #[error("bench repeats 0: must be ≥ 1")]
     BenchRepeats,
+    /// A range of seeds (`text`, meant as `A..B` inclusive or one seed) that is refused.
+    #[error("seeds `{text}`: {why}")]
+    Seeds { text: String, why: SeedsProblem },
+    /// A study's scenario folder has no `path` for `controller` at stage `stage`.
+    #[error("{}: no such scenario (controller `{controller}`, stage `{stage}`; see the scenario folder)", path.display())]
+    NoStageScenario {
+        path: PathBuf,
+        controller: String,
+        stage: String,
+    },
+    /// The output folder (or its file `path`) holds other work: `what` ("another sweep
+    /// (…)", "a study run with quick = true", "another run").
+    #[error("{}: holds {what}; use another folder", path.display())]
+    HoldsOther { path: PathBuf, what: String },
+    /// A trace's simulated duration [s] that is not a finite number > 0.
+    #[error("max duration {seconds}: must be a finite number of seconds > 0")]
+    TraceDuration { seconds: f64 },
+    /// A planned battery's job count changed since it was planned (`jobs` now, `planned`
+    /// then).
+    #[error("the battery now has {jobs} jobs, the plan {planned}: plan it again (another folder)")]
+    PlanChanged { jobs: usize, planned: usize },
+}
+
+/// Why a range of seeds is refused ([`Refusal::Seeds`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum SeedsProblem {
+    #[error("expected A..B (inclusive) or one seed")]
+    Syntax,
+    /// `last` < `first`.
+    #[error("{last} < {first}")]
+    Reversed { first: u64, last: u64 },
+    /// More than `max` seeds.
+    #[error("more than {max} seeds")]
+    TooMany { max: usize },
 }
 
 impl Refusal {
@@ -193,10 +231,14 @@ impl Refusal {
             | Refusal::InitMissing { path }
             | Refusal::ReplayOutput { path, .. } => Some(path),
             Refusal::NoScenario { par, .. } => Some(par),
+            Refusal::NoStageScenario { path, .. } | Refusal::HoldsOther { path, .. } => Some(path),
             Refusal::DamagedCheckpoint { .. }
             | Refusal::TooManyThreads { .. }
             | Refusal::BenchDuration { .. }
-            | Refusal::BenchRepeats => None,
+            | Refusal::BenchRepeats
+            | Refusal::Seeds { .. }
+            | Refusal::TraceDuration { .. }
+            | Refusal::PlanChanged { .. } => None,
         }
     }
 }

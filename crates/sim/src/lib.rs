@@ -76,7 +76,9 @@ pub mod sto;
 pub mod view;
 
 pub use episode::{Episode, Inputs};
-pub use error::{Error, InputError, Location, OutputProblem, Refusal, Result, Warning};
+pub use error::{
+    Error, InputError, Location, OutputProblem, Refusal, Result, SeedsProblem, Warning,
+};
 pub use gait::{GaitEvents, StepEvents, Summary};
 pub use measures::{Measure, MeasureModel, MeasureSpec, Term};
 pub use mimic::MimicObjective;

@@ -903,11 +903,11 @@ impl BatteryPlan {
         };
         let p = prepare(&opts)?;
         if p.jobs() != self.jobs {
-            return Err(Error::input(format!(
-                "the battery now has {} jobs, the plan {}: plan it again (another --out)",
-                p.jobs(),
-                self.jobs
-            )));
+            return Err(sim::Refusal::PlanChanged {
+                jobs: p.jobs(),
+                planned: self.jobs,
+            }
+            .into());
         }
         let out = p.run_job(index)?;
         let v = serde_json::to_value(&out).map_err(|e| Error::runtime(e.to_string()))?;

@@ -198,10 +198,11 @@ impl RunPlan {
         let p = self.plan.dir.join(PLAN);
         if let Some(prev) = exec::read_json::<RunPlan>(&p).ok().flatten() {
             if &prev != self {
-                return Err(Error::input_in(
-                    &self.plan.dir,
-                    "holds another run; use another --out",
-                ));
+                return Err(sim::Refusal::HoldsOther {
+                    path: self.plan.dir.clone(),
+                    what: "another run".into(),
+                }
+                .into());
             }
         }
         exec::write_json(&p, self).map_err(exec_error)
@@ -332,7 +333,10 @@ impl RunPlan {
     /// INDEX`) and, unless `dry_run`, submits them.
     pub fn submit(&self, o: &sl::Options, exe: &Path, dry_run: bool) -> Result<Submission> {
         if !dry_run {
-            sl::available().map_err(|w| Error::runtime(format!("--executor slurm: {w}")))?;
+            sl::available().map_err(|why| Error::ExecutorUnavailable {
+                executor: "slurm".into(),
+                why,
+            })?;
             self.refuse_if_queued()?;
         }
         let dir = self.plan.dir.display().to_string();

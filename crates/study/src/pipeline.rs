@@ -329,10 +329,12 @@ pub fn run(
             };
             let p = o.scenarios.join(format!("{c}-{name}.scone"));
             if !p.is_file() {
-                return Err(Error::input_in(
-                    &p,
-                    format!("no such scenario (controller `{c}`, stage `{name}`; see --scenarios)"),
-                ));
+                return Err(sim::Refusal::NoStageScenario {
+                    path: p,
+                    controller: c.to_string(),
+                    stage: name.to_string(),
+                }
+                .into());
             }
         }
     }
@@ -341,10 +343,11 @@ pub fn run(
     let state_path = out.join(STUDY_JSON);
     let mut st = StudyState::load(&state_path)?;
     if let Some(q) = st.quick.filter(|q| *q != o.quick) {
-        return Err(Error::input_in(
-            &state_path,
-            format!("holds a study run with quick = {q}; use another --out"),
-        ));
+        return Err(sim::Refusal::HoldsOther {
+            path: state_path,
+            what: format!("a study run with quick = {q}"),
+        }
+        .into());
     }
     st.quick = Some(o.quick);
     if o.seed.is_some() {

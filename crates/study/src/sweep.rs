@@ -19,7 +19,7 @@
 pub use crate::reference::ReportRow;
 use serde::{Deserialize, Serialize};
 use sim::results::ResultsDir;
-use sim::{Error, OptimizationRun, Override, Result, RunEvent, RunSettings};
+use sim::{Error, OptimizationRun, Override, Refusal, Result, RunEvent, RunSettings, SeedsProblem};
 use std::path::{Path, PathBuf};
 use std::sync::atomic::AtomicBool;
 
@@ -56,11 +56,13 @@ impl Dimension {
 
 /// `A..B` (inclusive) or `S`.
 pub fn parse_seeds(s: &str) -> Result<Vec<u64>> {
-    let bad = || {
-        Error::input(format!(
-            "--seeds `{s}`: expected A..B (inclusive) or one seed"
-        ))
+    let refuse = |why| {
+        Error::from(Refusal::Seeds {
+            text: s.to_string(),
+            why,
+        })
     };
+    let bad = || refuse(SeedsProblem::Syntax);
     let (a, b) = match s.split_once("..") {
         Some((a, b)) => (
             a.trim().parse::<u64>().map_err(|_| bad())?,
@@ -75,12 +77,10 @@ pub fn parse_seeds(s: &str) -> Result<Vec<u64>> {
         }
     };
     if b < a {
-        return Err(Error::input(format!("--seeds `{s}`: {b} < {a}")));
+        return Err(refuse(SeedsProblem::Reversed { first: a, last: b }));
     }
     if b - a >= MAX_TASKS as u64 {
-        return Err(Error::input(format!(
-            "--seeds `{s}`: more than {MAX_TASKS} seeds"
-        )));
+        return Err(refuse(SeedsProblem::TooMany { max: MAX_TASKS }));
     }
     Ok((a..=b).collect())
 }
@@ -164,14 +164,15 @@ pub fn plan(spec: &SweepSpec, out: &Path) -> Result<Vec<SweepTask>> {
         let prev: SweepSpec = serde_json::from_slice(&b)
             .map_err(|e| Error::input_in(&spec_path, format!("not a sweep ({e})")))?;
         if prev != stored {
-            return Err(Error::input_in(
-                &spec_path,
-                format!(
-                    "holds another sweep ({} seeds, {} override dimensions); use another --out",
+            return Err(Refusal::HoldsOther {
+                path: spec_path,
+                what: format!(
+                    "another sweep ({} seeds, {} override dimensions)",
                     prev.seeds.len(),
                     prev.dimensions.len()
                 ),
-            ));
+            }
+            .into());
         }
     }
     let mut points = Vec::with_capacity(grid);
@@ -466,7 +467,12 @@ mod tests {
         assert_eq!(parse_seeds("3").unwrap(), [3]);
         assert_eq!(parse_seeds("1..=2").unwrap(), [1, 2]);
         for bad in ["2..1", "a..b", "", "1..", "-1..2", "0..100000000"] {
-            assert!(matches!(parse_seeds(bad), Err(Error::Input(_))), "{bad}");
+            let e = parse_seeds(bad).unwrap_err();
+            assert!(
+                e.is_input() && matches!(e, Error::Refused(Refusal::Seeds { .. })),
+                "{bad}: {e}"
+            );
+            assert!(!e.to_string().contains("--"), "{e}");
         }
     }
 

@@ -263,10 +263,12 @@ pub fn check_scenarios(scenarios: &Path, controllers: &[String]) -> Result<()> {
             };
             let p = scenarios.join(format!("{}.scone", stem(c, name)));
             if !p.is_file() {
-                return Err(Error::input_in(
-                    &p,
-                    format!("no such scenario (controller `{c}`, stage `{name}`; see --scenarios)"),
-                ));
+                return Err(sim::Refusal::NoStageScenario {
+                    path: p,
+                    controller: c.to_string(),
+                    stage: name.to_string(),
+                }
+                .into());
             }
         }
     }

@@ -346,9 +346,7 @@ pub fn trace_par(
     let mut scn = Scenario::load(scenario)?;
     if let Some(d) = max_duration {
         if !(d.is_finite() && d > 0.0) {
-            return Err(Error::input(format!(
-                "--max-duration {d}: must be a finite number of seconds > 0"
-            )));
+            return Err(sim::Refusal::TraceDuration { seconds: d }.into());
         }
         scn.simulation_mut()?.max_duration = d;
     }
