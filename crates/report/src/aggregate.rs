@@ -56,6 +56,9 @@ pub struct SeedStage {
     /// Mean velocity of the whole replay [m/s] (what the optimizer and the nested check
     /// see), when recorded.
     pub replay_velocity_mps: Option<f64>,
+    /// A velocity step that published the nested step's parameters: no candidate of its
+    /// runs reached them (issue 26), when recorded.
+    pub no_improvement: Option<bool>,
 }
 
 /// A result replayed to twice its optimization horizon (issue 26: a fall after the horizon
@@ -264,10 +267,11 @@ pub const NESTED_TOLERANCE_MPS: f64 = 0.005;
 pub fn nested_markdown(seeds: &[SeedResult], tol: f64) -> String {
     use StudyStage::*;
     let mut rows = Vec::new();
-    let (mut failed, mut all) = (0, 0);
+    let (mut failed, mut all, mut kept_all) = (0, 0, 0);
     for c in controllers_of(seeds) {
         let mut n = 0;
         let mut below = Vec::new();
+        let mut kept = Vec::new();
         for s in seeds {
             let Some(sc) = s.controllers.get(&c) else {
                 continue;
@@ -285,6 +289,9 @@ pub fn nested_markdown(seeds: &[SeedResult], tol: f64) -> String {
                 if vb < va - tol {
                     below.push(format!("seed {} step {k} {:+.3}", s.seed, vb - va));
                 }
+                if sc.stages.get(&b).and_then(|x| x.no_improvement) == Some(true) {
+                    kept.push(format!("seed {} step {k}", s.seed));
+                }
             }
         }
         if n == 0 {
@@ -292,14 +299,20 @@ pub fn nested_markdown(seeds: &[SeedResult], tol: f64) -> String {
         }
         failed += below.len();
         all += n;
-        rows.push(format!(
-            "| {c} | {} of {n} | {} |\n",
-            below.len(),
-            if below.is_empty() {
+        kept_all += kept.len();
+        let list = |v: &[String]| {
+            if v.is_empty() {
                 "—".to_string()
             } else {
-                below.join("; ")
+                v.join("; ")
             }
+        };
+        rows.push(format!(
+            "| {c} | {} of {n} | {} | {} of {n} | {} |\n",
+            below.len(),
+            list(&below),
+            kept.len(),
+            list(&kept)
         ));
     }
     if rows.is_empty() {
@@ -309,8 +322,11 @@ pub fn nested_markdown(seeds: &[SeedResult], tol: f64) -> String {
         "\n## Nested velocity steps\n\nStep k + 1 frees a superset of step k's parameters and \
          starts from step k's result, so it must end at least as fast: a failure is step k + 1 \
          below step k by more than {tol} m/s (the whole replay's mean velocity, what the \
-         optimizer sees). **{failed} of {all}** comparisons fail.\n\n| Controller | failures | \
-         which (m/s) |\n|---|---|---|\n{}",
+         optimizer sees). **{failed} of {all}** comparisons fail. *No improvement*: steps \
+         whose runs found no candidate that reaches step k (as fast within {tol} m/s, and \
+         walking, valid and robust where step k is), which publish step k's parameters (a \
+         point of their own space, their warm start): **{kept_all} of {all}**.\n\n| \
+         Controller | failures | which (m/s) | no improvement | which |\n|---|---|---|---|---|\n{}",
         rows.concat()
     )
 }
@@ -857,6 +873,9 @@ pub fn markdown(a: &Aggregate, seeds: &[SeedResult]) -> String {
                         if x.nested_ok == Some(false) {
                             notes.push("NESTED FAIL".into());
                         }
+                        if x.no_improvement == Some(true) {
+                            notes.push("no improvement: step k's parameters".into());
+                        }
                         if let Some(n) = x.attempts {
                             notes.push(format!("{n} attempts"));
                         }
@@ -1260,6 +1279,7 @@ mod tests {
             survival: None,
             perturbed: None,
             replay_velocity_mps: None,
+            no_improvement: None,
         }
     }
 

@@ -274,16 +274,6 @@ fn write_scenario(scenario: &Path, overrides: &[Override], dst: &Path) -> Result
     sim::results::write_atomic(dst, text.as_bytes())
 }
 
-/// Where a replayed result stands (issue 13).
-fn standing(r: &Replayed) -> Standing {
-    Standing {
-        velocity_mps: r.summary.velocity_mps,
-        walks: r.walks(),
-        valid: r.valid != Some(false),
-        robust: r.robust(),
-    }
-}
-
 /// Fills the best generation and fitness of `rec` from the best `.par`'s name.
 fn set_best(rec: &mut StageRecord, best: &Path) {
     if let Some((g, f)) = best
@@ -535,13 +525,13 @@ impl<F: FnMut(StudyEvent)> Study<'_, F> {
     }
 
     /// The published result of stage `name` of `ctrl` (`OUT/<ctrl>-<name>.par` with its
-    /// scenario beside it), replayed.
-    fn standing_of(
+    /// scenario beside it) and its replay ([`robustness::replay_robust`]).
+    fn published_replay(
         &self,
         ctrl: &str,
         name: &str,
         rule: Option<&neuro::ValidityRule>,
-    ) -> Result<Standing> {
+    ) -> Result<(PathBuf, Replayed)> {
         let par = self.out.join(format!("{}.par", stem(ctrl, name)));
         if !par.is_file() {
             return Err(Error::input_in(
@@ -551,7 +541,7 @@ impl<F: FnMut(StudyEvent)> Study<'_, F> {
         }
         let r =
             robustness::replay_robust(&par.with_extension("scone"), &[], &par, rule, &self.pool)?;
-        Ok(standing(&r))
+        Ok((par, r))
     }
 
     fn optimize(
@@ -604,16 +594,18 @@ impl<F: FnMut(StudyEvent)> Study<'_, F> {
             Publish::NewestWalking => {
                 // Issue 13: the nested smaller step's result, which this one must reach.
                 let nested = match nested_in {
-                    Some(n) => Some(self.standing_of(ctrl, n, rule.as_ref())?),
+                    Some(n) => Some(self.published_replay(ctrl, n, rule.as_ref())?),
                     None => None,
                 };
+                let nested_st = nested.as_ref().map(|(_, r)| r.standing());
+                let margin = self.o.nested_margin_mps;
                 let lambda0 = run.cma().lambda();
                 let gens0 = run.max_generations();
                 let base_seed = match self.seed {
                     Some(s) => s,
                     None => Scenario::load_with(&scn, &overrides)?.optimizer.seed,
                 };
-                let mut attempts: Vec<(Attempt, PathBuf, Replayed)> = Vec::new();
+                let mut attempts: Vec<(Attempt, robustness::StepChoice)> = Vec::new();
                 let mut k = 0u32;
                 loop {
                     let dir = self
@@ -630,7 +622,7 @@ impl<F: FnMut(StudyEvent)> Study<'_, F> {
                         (l, g, s, out.generations)
                     };
                     let best_k = ResultsDir::new(&dir).best_par()?;
-                    let (chosen, replay, why) = robustness::walking_best(
+                    let c = robustness::walking_best(
                         &scn,
                         &overrides,
                         &dir,
@@ -638,8 +630,9 @@ impl<F: FnMut(StudyEvent)> Study<'_, F> {
                         MAX_CANDIDATES,
                         rule.as_ref(),
                         &self.pool,
+                        nested_st.as_ref().map(|n| (n, margin)),
                     )?;
-                    let st = standing(&replay);
+                    let st = c.replay.standing();
                     attempts.push((
                         Attempt {
                             folder: dir.display().to_string(),
@@ -649,29 +642,28 @@ impl<F: FnMut(StudyEvent)> Study<'_, F> {
                             max_generations: gens,
                             generations,
                             best: best_k.display().to_string(),
-                            selected: chosen.display().to_string(),
-                            chosen_generation: robustness::generation_of(&chosen),
-                            choice: why,
+                            selected: c.par.display().to_string(),
+                            chosen_generation: robustness::generation_of(&c.par),
+                            choice: c.why.clone(),
                             velocity_mps: st.velocity_mps,
                             walks: st.walks,
                             valid: st.valid,
                             robust: st.robust,
+                            reaches_nested: nested.is_some().then_some(c.reaches),
+                            candidates: nested.is_some().then_some(c.counts),
                         },
-                        chosen,
-                        replay,
+                        c,
                     ));
                     let standings: Vec<Standing> =
-                        attempts.iter().map(|(_, _, r)| standing(r)).collect();
-                    match &nested {
-                        Some(n)
-                            if restarts::needs_restart(&standings, n, self.o.nested_margin_mps) =>
-                        {
+                        attempts.iter().map(|(_, c)| c.replay.standing()).collect();
+                    match &nested_st {
+                        Some(n) if restarts::needs_restart(&standings, n, margin) => {
                             k += 1;
                             (self.on_event)(StudyEvent::Restart {
                                 controller: ctrl,
                                 stage: name,
                                 restart: k,
-                                best: standings[restarts::best(&standings).unwrap_or(0)],
+                                best: st,
                                 nested: *n,
                             });
                         }
@@ -679,32 +671,69 @@ impl<F: FnMut(StudyEvent)> Study<'_, F> {
                     }
                 }
                 let standings: Vec<Standing> =
-                    attempts.iter().map(|(_, _, r)| standing(r)).collect();
-                let i = restarts::best(&standings).expect("one attempt at least");
-                let (a, chosen, replay) = attempts[i].clone();
+                    attempts.iter().map(|(_, c)| c.replay.standing()).collect();
                 let dst = self.out.join(format!("{stage}.par"));
-                copy(&chosen, &dst)?;
+                let n_att = attempts.len();
+                match restarts::published(&standings, nested_st.as_ref(), margin) {
+                    restarts::Published::Attempt(i) => {
+                        let (a, c) = attempts[i].clone();
+                        copy(&c.par, &dst)?;
+                        rec.run = Some(a.folder.clone());
+                        rec.best = Some(a.best.clone());
+                        set_best(&mut rec, Path::new(&a.best));
+                        rec.selected = Some(c.par.display().to_string());
+                        rec.selected_is_best = Some(a.selected == a.best);
+                        rec.chosen_generation = a.chosen_generation;
+                        rec.choice = Some(if n_att > 1 {
+                            format!("attempt {} of {n_att}: {}", i + 1, a.choice)
+                        } else {
+                            a.choice.clone()
+                        });
+                        rec.replay = Some(c.replay);
+                        rec.published_attempt = Some(i);
+                        if nested.is_some() {
+                            rec.no_improvement = Some(false);
+                        }
+                    }
+                    restarts::Published::NoImprovement => {
+                        // Issue 26: the nested step's parameters, a point of this step's
+                        // space (its warm start); checked to replay to the same bits here.
+                        let (npar, nrep) = nested.clone().expect("only with a nested step");
+                        copy(&npar, &dst)?;
+                        let here = robustness::replay_of(&scn, &overrides, &dst, rule.as_ref())?;
+                        if here.fitness.to_bits() != nrep.fitness.to_bits()
+                            || here.summary != nrep.summary
+                        {
+                            return Err(Error::runtime(format!(
+                                "{}: the nested step's result {} replays differently in this \
+                                 step's scenario (fitness {} against {}): this step does not \
+                                 contain it",
+                                scn.display(),
+                                npar.display(),
+                                here.fitness,
+                                nrep.fitness
+                            )));
+                        }
+                        rec.selected = Some(npar.display().to_string());
+                        rec.selected_is_best = Some(false);
+                        rec.choice = Some(format!(
+                            "no improvement over {}: none of {n_att} attempts found a candidate \
+                             that reaches its result ({}); its parameters are published",
+                            nested_in.unwrap_or_default(),
+                            nrep.standing().describe()
+                        ));
+                        rec.replay = Some(nrep);
+                        rec.no_improvement = Some(true);
+                    }
+                }
                 write_scenario(&scn, &overrides, &dst.with_extension("scone"))?;
-                rec.run = Some(a.folder.clone());
-                rec.best = Some(a.best.clone());
-                set_best(&mut rec, Path::new(&a.best));
                 rec.par = Some(dst.display().to_string());
-                rec.selected = Some(chosen.display().to_string());
-                rec.selected_is_best = Some(a.selected == a.best);
-                rec.chosen_generation = a.chosen_generation;
-                rec.choice = Some(if attempts.len() > 1 {
-                    format!("attempt {} of {}: {}", i + 1, attempts.len(), a.choice)
-                } else {
-                    a.choice.clone()
-                });
-                rec.replay = Some(replay);
-                if let Some(n) = nested {
-                    rec.nested_ok = Some(standings[i].not_below(&n, self.o.nested_margin_mps));
+                if let (Some(n), Some(r)) = (nested_st, rec.replay.as_ref()) {
+                    rec.nested_ok = Some(r.standing().reaches(&n, margin));
                     rec.nested = Some(n);
                     rec.nested_in = nested_in.map(String::from);
                 }
-                rec.published_attempt = Some(i);
-                rec.attempts = Some(attempts.into_iter().map(|(a, _, _)| a).collect());
+                rec.attempts = Some(attempts.into_iter().map(|(a, _)| a).collect());
             }
             Publish::Nothing => {
                 rec.replay = Some(robustness::replay_of(

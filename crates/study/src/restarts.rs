@@ -7,8 +7,14 @@
 //! restarts (Auger & Hansen 2005): restart k (1 ≤ k ≤ [`MAX_RESTARTS`]) runs in
 //! `runs/<ctrl>-<stage>-restart<k>/` with λ·2^k, ⌈G/2^k⌉ generations (the same evaluation
 //! budget as the first attempt's G generations of λ) and the seed [`restart_seed`] of the
-//! study seed and k. Restarts stop as soon as the best attempt is not below the nested
-//! step; the published result is the best attempt by [`Standing`].
+//! study seed and k. Restarts stop as soon as an attempt's choice reaches the nested step
+//! ([`Standing::reaches`]); the published result is the best such attempt by [`Standing`].
+//!
+//! Issue 26, no improvement: step k's published result is a point of step k + 1's space
+//! (step k + 1 starts from it, its other parameters locked at the same two-step values), so
+//! it is always a candidate of step k + 1 that reaches step k. When no attempt found a better
+//! one ([`published`] gives [`Published::NoImprovement`]), step k + 1 publishes step k's
+//! parameters, marked as such, rather than a slower or less robust result.
 
 use serde::{Deserialize, Serialize};
 
@@ -48,14 +54,11 @@ impl Standing {
             + u8::from(self.walks && self.valid && self.robust)
     }
 
-    /// Whether `self` is not below `other`: a better class, or the same class and at least
-    /// `margin` [m/s] faster (margin 0: at least as fast).
-    pub fn not_below(&self, other: &Standing, margin: f64) -> bool {
-        match self.class().cmp(&other.class()) {
-            std::cmp::Ordering::Greater => true,
-            std::cmp::Ordering::Less => false,
-            std::cmp::Ordering::Equal => self.velocity_mps >= other.velocity_mps + margin,
-        }
+    /// Whether `self` may be published for a step that contains `nested` (issue 26): at
+    /// least its class (walks, valid, robust) and at least `margin` [m/s] faster (the study's
+    /// margin −0.005: not slower by more than 0.005 m/s, the issue's nested definition).
+    pub fn reaches(&self, nested: &Standing, margin: f64) -> bool {
+        self.class() >= nested.class() && self.velocity_mps >= nested.velocity_mps + margin
     }
 
     /// `0.93 m/s, walks, valid` (for messages).
@@ -124,13 +127,34 @@ pub fn restart_folder(stem: &str, k: u32) -> String {
     }
 }
 
-/// Whether another restart is due after `attempts` (the standings so far) against the
-/// nested step's `nested` result.
+/// Whether another restart is due after `attempts` (the standings of their choices so far)
+/// against the nested step's `nested` result: while none reaches it ([`Standing::reaches`]),
+/// at most [`MAX_RESTARTS`] times.
 pub fn needs_restart(attempts: &[Standing], nested: &Standing, margin: f64) -> bool {
-    let Some(i) = best(attempts) else {
-        return true;
-    };
-    !attempts[i].not_below(nested, margin) && attempts.len() <= MAX_RESTARTS as usize
+    !attempts.iter().any(|a| a.reaches(nested, margin)) && attempts.len() <= MAX_RESTARTS as usize
+}
+
+/// What a velocity step publishes (issue 26).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Published {
+    /// The choice of this attempt.
+    Attempt(usize),
+    /// The nested step's own parameters: no attempt found a candidate that reaches it.
+    NoImprovement,
+}
+
+/// The published result of a step whose attempts chose `attempts` against the nested step's
+/// `nested` (None: step 1, nothing nested): the best attempt ([`best`]) of those that reach
+/// it, else [`Published::NoImprovement`]; without a nested step, the best attempt.
+pub fn published(attempts: &[Standing], nested: Option<&Standing>, margin: f64) -> Published {
+    let ok: Vec<usize> = (0..attempts.len())
+        .filter(|&i| nested.is_none_or(|n| attempts[i].reaches(n, margin)))
+        .collect();
+    let reached: Vec<Standing> = ok.iter().map(|&i| attempts[i]).collect();
+    match best(&reached) {
+        Some(j) => Published::Attempt(ok[j]),
+        None => Published::NoImprovement,
+    }
 }
 
 #[cfg(test)]
@@ -157,8 +181,14 @@ mod tests {
         // A faster gait that falls, or fails the validity rule, is below a walking valid one.
         assert!(needs_restart(&[s(1.5, false, true)], &step2, 0.0));
         assert!(needs_restart(&[s(1.5, true, false)], &step2, 0.0));
-        // A walking step is not below a nested step that fell.
+        // A walking step reaches a nested step that fell when it is as fast (issue 26: by
+        // velocity; a slower walking one is a nested failure).
         assert!(!needs_restart(
+            &[s(1.2, true, true)],
+            &s(1.2, false, true),
+            0.0
+        ));
+        assert!(needs_restart(
             &[s(0.5, true, true)],
             &s(1.2, false, true),
             0.0
@@ -173,7 +203,7 @@ mod tests {
         let below = [s(0.9, true, true), s(0.95, true, true), s(0.97, true, true)];
         assert!(needs_restart(&below[..2], &step2, 0.0));
         assert!(!needs_restart(&below, &step2, 0.0));
-        assert!(!below[best(&below).unwrap()].not_below(&step2, 0.0));
+        assert!(!below[best(&below).unwrap()].reaches(&step2, 0.0));
         // A margin demands that much more speed.
         assert!(needs_restart(&[s(1.12, true, true)], &step2, 0.05));
         // Issue 26: a faster step whose perturbed copies fall is below a robust one.
@@ -184,6 +214,81 @@ mod tests {
         assert!(needs_restart(&[fragile], &step2, 0.0));
         assert_eq!(best(&[fragile, s(1.2, true, true)]), Some(1));
         assert!(fragile.describe().ends_with("not robust"));
+    }
+
+    #[test]
+    fn a_step_that_finds_nothing_as_good_as_its_nested_step_publishes_that_step() {
+        let m = -NESTED_TOLERANCE_MPS;
+        let step2 = s(1.10, true, true);
+        // Committed seed 3 UBG: step 3 chose 1.028 m/s against step 2's 1.100: no attempt
+        // reaches it, so step 3 publishes step 2's parameters.
+        let below = [
+            s(1.028, true, true),
+            s(1.05, true, true),
+            s(1.09, true, true),
+        ];
+        assert_eq!(published(&below, Some(&step2), m), Published::NoImprovement);
+        // Within the tolerance counts as reaching it, the faster of those that do wins.
+        assert_eq!(
+            published(
+                &[s(1.096, true, true), s(1.2, false, true)],
+                Some(&step2),
+                m
+            ),
+            Published::Attempt(0)
+        );
+        assert_eq!(
+            published(
+                &[
+                    s(1.09, true, true),
+                    s(1.12, true, true),
+                    s(1.11, true, true)
+                ],
+                Some(&step2),
+                m
+            ),
+            Published::Attempt(1)
+        );
+        // Faster but in a lower class (not robust, invalid, falls) does not reach it: the
+        // velocity step must keep step k's bars as well as its speed.
+        let fragile = Standing {
+            robust: false,
+            ..s(1.3, true, true)
+        };
+        assert_eq!(
+            published(
+                &[fragile, s(1.4, true, false), s(1.5, false, true)],
+                Some(&step2),
+                m
+            ),
+            Published::NoImprovement
+        );
+        // A better class that is slower is still a nested failure by velocity.
+        let step2_fragile = Standing {
+            robust: false,
+            ..step2
+        };
+        assert_eq!(
+            published(&[s(1.0, true, true)], Some(&step2_fragile), m),
+            Published::NoImprovement
+        );
+        assert_eq!(
+            published(&[s(1.1, true, true)], Some(&step2_fragile), m),
+            Published::Attempt(0)
+        );
+        // Step 1 (nothing nested): the best attempt, whatever it is.
+        assert_eq!(
+            published(&[s(0.9, false, true), s(0.8, true, true)], None, m),
+            Published::Attempt(1)
+        );
+        // Restarts go on while no attempt reaches it, and stop when one does.
+        assert!(needs_restart(&below[..1], &step2, m));
+        assert!(!needs_restart(&below, &step2, m));
+        assert!(!needs_restart(
+            &[s(1.0, true, true), s(1.097, true, true)],
+            &step2,
+            m
+        ));
     }
 
     #[test]

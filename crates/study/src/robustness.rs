@@ -12,7 +12,8 @@
 //!   fixed rule's for T = 5 s) puts the hand-over at different phases of the ≈ 1.15 s stride,
 //!   "essentially changing the initial conditions". t_0 is the nominal switch itself.
 
-use crate::state::{Perturbed, Replayed, Robustness};
+use crate::restarts::Standing;
+use crate::state::{CandidateCounts, Perturbed, Replayed, Robustness};
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
 use sim::overrides::Override;
@@ -375,7 +376,22 @@ pub fn replay_robust(
     rule: Option<&neuro::ValidityRule>,
     pool: &rayon::ThreadPool,
 ) -> Result<Replayed> {
-    let mut r = replay_surviving(scenario, overrides, par, rule)?;
+    let r = replay_of(scenario, overrides, par, rule)?;
+    with_robustness(scenario, overrides, par, r, pool)
+}
+
+/// `r` (the horizon's replay of `par`) with the survival replay when it walks and is valid,
+/// and then the perturbed copies when it still does ([`replay_robust`]).
+fn with_robustness(
+    scenario: &Path,
+    overrides: &[Override],
+    par: &Path,
+    mut r: Replayed,
+    pool: &rayon::ThreadPool,
+) -> Result<Replayed> {
+    if !r.summary.fell && r.valid != Some(false) {
+        add_survival(scenario, overrides, par, &mut r)?;
+    }
     if r.walks() && r.valid != Some(false) {
         r.perturbed = Some(pool.install(|| perturbed(scenario, overrides, par))?);
     }
@@ -412,6 +428,19 @@ fn fault(r: &Replayed) -> String {
     }
 }
 
+/// A velocity step attempt's choice ([`walking_best`]).
+#[derive(Clone, Debug)]
+pub struct StepChoice {
+    pub par: PathBuf,
+    /// Its replay ([`replay_robust`]; only the horizon's replay for a candidate slower than
+    /// the floor).
+    pub replay: Replayed,
+    pub why: String,
+    /// Whether it reaches the floor ([`Standing::reaches`]; true without a floor).
+    pub reaches: bool,
+    pub counts: CandidateCounts,
+}
+
 /// The velocity step's choice among the generation bests of `run_dir` (starting with
 /// `best`, then newest first, at most `max_candidates` more), with its replay
 /// ([`replay_robust`]) and why: the newest that walks twice the horizon, meets the CPG
@@ -419,6 +448,11 @@ fn fault(r: &Replayed) -> String {
 /// [`PERTURBED_COPIES`] perturbed copies (issue 26); else, of those that walk twice the
 /// horizon and are valid, the one with the most walking copies (the newest on ties); else
 /// the newest that walks the horizon; else `best` itself.
+///
+/// With a `floor` (the nested step's standing and the margin, issue 26) only candidates
+/// that reach it count; a candidate slower than it is not replayed further (it cannot be
+/// published). When none reaches it the choice is `best` with `reaches` false.
+#[allow(clippy::too_many_arguments)]
 pub fn walking_best(
     scenario: &Path,
     overrides: &[Override],
@@ -427,8 +461,28 @@ pub fn walking_best(
     max_candidates: usize,
     rule: Option<&neuro::ValidityRule>,
     pool: &rayon::ThreadPool,
-) -> Result<(PathBuf, Replayed, String)> {
-    let replay = |p: &Path| replay_robust(scenario, overrides, p, rule, pool);
+    floor: Option<(&Standing, f64)>,
+) -> Result<StepChoice> {
+    let mut counts = CandidateCounts::default();
+    // Ok: a candidate that counts; Err: one below the floor, with its replay and why.
+    let mut replay = |p: &Path| -> Result<std::result::Result<Replayed, (Replayed, &str)>> {
+        counts.tried += 1;
+        let r = replay_of(scenario, overrides, p, rule)?;
+        if let Some((n, m)) = floor {
+            if r.summary.velocity_mps < n.velocity_mps + m {
+                counts.slower += 1;
+                return Ok(Err((r, "slower than the nested step")));
+            }
+        }
+        let r = with_robustness(scenario, overrides, p, r, pool)?;
+        if let Some((n, m)) = floor {
+            if !r.standing().reaches(n, m) {
+                counts.failing_bars += 1;
+                return Ok(Err((r, "as fast as the nested step but below its bars")));
+            }
+        }
+        Ok(Ok(r))
+    };
     let first = replay(best)?;
     let good = |r: &Replayed| r.walks() && r.valid != Some(false);
     let criterion = if rule.is_some() {
@@ -443,14 +497,23 @@ pub fn walking_best(
             copies(r)
         )
     };
-    if good(&first) && first.robust() {
-        let why = format!("best: {criterion}; {}", robust_text(&first));
-        return Ok((best.to_path_buf(), first, why));
+    let chosen = |par: &Path, replay: Replayed, why: String, counts| StepChoice {
+        par: par.to_path_buf(),
+        replay,
+        why,
+        reaches: true,
+        counts,
+    };
+    if let Ok(f) = &first {
+        if good(f) && f.robust() {
+            let why = format!("best: {criterion}; {}", robust_text(f));
+            return Ok(chosen(best, f.clone(), why, counts));
+        }
     }
-    let why_best = if good(&first) {
-        format!("best is not robust: {}", robust_text(&first))
-    } else {
-        format!("best fails: {}", fault(&first))
+    let why_best = match &first {
+        Ok(f) if good(f) => format!("best is not robust: {}", robust_text(f)),
+        Ok(f) => format!("best fails: {}", fault(f)),
+        Err((_, why)) => format!("best is {why}"),
     };
     let cands: Vec<PathBuf> = ResultsDir::new(run_dir)
         .generation_pars()?
@@ -458,21 +521,26 @@ pub fn walking_best(
         .map(|g| g.path)
         .filter(|p| p != best)
         .collect();
-    let mut most_robust: Option<(PathBuf, Replayed)> =
-        good(&first).then(|| (best.to_path_buf(), first.clone()));
-    let mut walking: Option<(PathBuf, Replayed)> =
-        (!first.summary.fell).then(|| (best.to_path_buf(), first.clone()));
+    let ok_first = first.as_ref().ok();
+    let mut most_robust: Option<(PathBuf, Replayed)> = ok_first
+        .filter(|f| good(f))
+        .map(|f| (best.to_path_buf(), f.clone()));
+    let mut walking: Option<(PathBuf, Replayed)> = ok_first
+        .filter(|f| !f.summary.fell)
+        .map(|f| (best.to_path_buf(), f.clone()));
     let mut tried = 1;
     for p in cands.into_iter().take(max_candidates) {
         tried += 1;
-        let r = replay(&p)?;
+        let Ok(r) = replay(&p)? else {
+            continue;
+        };
         if good(&r) && r.robust() {
             let why = format!(
                 "{why_best}; {} is the newest that {criterion} and is robust ({})",
                 generation_label(&p),
                 robust_text(&r)
             );
-            return Ok((p, r, why));
+            return Ok(chosen(&p, r, why, counts));
         }
         if good(&r)
             && most_robust
@@ -485,28 +553,47 @@ pub fn walking_best(
             walking = Some((p, r));
         }
     }
-    Ok(match (most_robust, walking) {
-        (Some((p, r)), _) => {
+    let counted = |c: &CandidateCounts| {
+        if floor.is_some() {
+            format!(
+                " ({} slower than the nested step, {} as fast but below its bars)",
+                c.slower, c.failing_bars
+            )
+        } else {
+            String::new()
+        }
+    };
+    Ok(match (most_robust, walking, first) {
+        (Some((p, r)), _, _) => {
             let why = format!(
                 "{why_best}; none of {tried} candidates is robust; {} {criterion} with the most \
                  perturbed copies walking ({}), not robust",
                 generation_label(&p),
                 robust_text(&r)
             );
-            (p, r, why)
+            chosen(&p, r, why, counts)
         }
-        (None, Some((p, r))) => {
+        (None, Some((p, r)), _) => {
             let why = format!(
                 "{why_best}; none of {tried} candidates {criterion}; {} is the newest that walks",
                 generation_label(&p)
             );
-            (p, r, why)
+            chosen(&p, r, why, counts)
         }
-        (None, None) => (
-            best.to_path_buf(),
-            first,
-            format!("{why_best}; none of {tried} candidates walks; the best is kept"),
-        ),
+        (None, None, Ok(f)) => {
+            let why = format!("{why_best}; none of {tried} candidates walks; the best is kept");
+            chosen(best, f, why, counts)
+        }
+        (None, None, Err((f, _))) => StepChoice {
+            par: best.to_path_buf(),
+            replay: f,
+            why: format!(
+                "{why_best}; none of {tried} candidates reaches the nested step{}",
+                counted(&counts)
+            ),
+            reaches: false,
+            counts,
+        },
     })
 }
 

@@ -85,6 +85,9 @@ struct StageView {
     attempts: Option<serde_json::Value>,
     #[serde(default)]
     nested_ok: Option<bool>,
+    /// Published the nested step's parameters (issue 26).
+    #[serde(default)]
+    no_improvement: Option<bool>,
     /// The generation of the chosen `.par`, where recorded (issue 18).
     #[serde(default)]
     chosen_generation: Option<u64>,
@@ -219,6 +222,7 @@ pub fn seed_result_in(
                         .and_then(|r| r.perturbed)
                         .map(|p| [p.walking, p.copies]),
                     replay_velocity_mps: replay.map(|r| r.summary.velocity_mps),
+                    no_improvement: rec.no_improvement,
                 },
             );
         }

@@ -43,6 +43,16 @@ impl Replayed {
     pub fn robust(&self) -> bool {
         self.perturbed.is_some_and(|p| p.robust())
     }
+
+    /// Where it stands, for comparing a step with the step nested in it (issue 13).
+    pub fn standing(&self) -> crate::restarts::Standing {
+        crate::restarts::Standing {
+            velocity_mps: self.summary.velocity_mps,
+            walks: self.walks(),
+            valid: self.valid != Some(false),
+            robust: self.robust(),
+        }
+    }
 }
 
 /// Copies that must walk twice the horizon for a result to count as robust.
@@ -91,6 +101,18 @@ pub struct Robustness {
     pub survives: Option<bool>,
 }
 
+/// What a velocity step's candidates were against the nested step (issue 26).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CandidateCounts {
+    /// Candidates replayed (the run's best and generation bests, newest first).
+    pub tried: usize,
+    /// Slower than the nested step by more than the margin (not replayed further).
+    pub slower: usize,
+    /// As fast, but below the nested step's class (falls within 40 s, invalid, or fewer
+    /// perturbed copies walk).
+    pub failing_bars: usize,
+}
+
 /// One optimization of a stage: the first attempt or a restart (issue 13).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Attempt {
@@ -119,6 +141,15 @@ pub struct Attempt {
     /// Walks in enough of its perturbed copies (issue 26).
     #[serde(default)]
     pub robust: bool,
+    /// Whether its choice reaches the nested step's result (issue 26,
+    /// [`crate::restarts::Standing::reaches`]; None: nothing nested, or an old record).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reaches_nested: Option<bool>,
+    /// Of the candidates replayed, how many were slower than the nested step (by more than
+    /// the margin) and how many as fast but failing its bars (40 s, validity, perturbed
+    /// copies): the evidence of whether the budget or the bars keep a step from improving.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub candidates: Option<CandidateCounts>,
 }
 
 /// One stage's record. Optimization stages fill the run fields; the mimic adds its fit,
@@ -198,6 +229,10 @@ pub struct StageRecord {
     /// The index in `attempts` of the published one.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub published_attempt: Option<usize>,
+    /// No attempt found a candidate that reaches the nested step: the stage published the
+    /// nested step's own parameters (issue 26, "no improvement over step k").
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub no_improvement: Option<bool>,
     // --- robustness (§3.7.4)
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub switch_times_s: Option<Vec<f64>>,
