@@ -22,11 +22,18 @@ if not VARIANT:
     for f in glob.glob(f'{RUN}/seed-{R}/*.par'):
         shutil.copy(f, M)
 # 2. results: clear, then aggregate + seed R's report (no report.html: 7.6 MB)
-keep={'README.md'} | ({'decoupled'} if not VARIANT else set())
+# seeds/ is cleared of what this script writes only: the battery's files there
+# (seeds/battery-seeds.md, seeds/robustness/, seeds/seed-S/robustness/, scripts/study-battery.sh)
+# are another run's and stay.
+keep={'README.md','seeds'} | ({'decoupled'} if not VARIANT else set())
 for f in os.listdir(RES):
     p=os.path.join(RES,f)
     if f not in keep:
         shutil.rmtree(p) if os.path.isdir(p) else os.remove(p)
+for d in glob.glob(f'{RES}/seeds/seed-*'):
+    for f in os.listdir(d):
+        if f.endswith(('.par','.scone')) or f in ('study.json','table3.md','cpg-validity.zml'):
+            os.remove(os.path.join(d,f))
 for f in ['table3-seeds.md','table3-seeds.csv','table3-seeds-per-seed.csv','fig-seeds-velocity.svg','mechanism-seeds.md']:
     if os.path.isfile(f'{RUN}/{f}'): shutil.copy(f'{RUN}/{f}', RES)
 if os.path.isdir(f'{RUN}/whole-run'): shutil.copytree(f'{RUN}/whole-run', f'{RES}/whole-run')

@@ -362,18 +362,18 @@ fn study_json(dir: &Path) -> Value {
     serde_json::from_slice(&std::fs::read(dir.join("study.json")).unwrap()).unwrap()
 }
 
-/// Whether an attempt record `a` is not below the nested standing `n` with `margin`.
-fn not_below(a: &Value, n: &Value, margin: f64) -> bool {
-    let class = |walks: bool, valid: bool| u8::from(walks) + u8::from(walks && valid);
-    let (ca, cn) = (
-        class(a["walks"] == true, a["valid"] == true),
-        class(n["walks"] == true, n["valid"] == true),
-    );
+/// Whether an attempt record `a` reaches the nested standing `n` with `margin` (issue 26,
+/// `Standing::reaches`): at least its class (walks, valid, robust) and its velocity + margin.
+fn reaches(a: &Value, n: &Value, margin: f64) -> bool {
+    let class = |x: &Value| {
+        let (w, v, r) = (x["walks"] == true, x["valid"] == true, x["robust"] == true);
+        u8::from(w) + u8::from(w && v) + u8::from(w && v && r)
+    };
     let (va, vn) = (
         a["velocity_mps"].as_f64().unwrap(),
         n["velocity_mps"].as_f64().unwrap(),
     );
-    ca > cn || (ca == cn && va >= vn + margin)
+    class(a) >= class(n) && va >= vn + margin
 }
 
 /// The seed of restart k (crates/study/src/restarts.rs), from the library.
@@ -427,27 +427,36 @@ fn quick_study_restarts_a_step_below_its_nested_step_and_resumes_the_restart() {
             let cfg = std::fs::read_to_string(folder.join("config.scone")).unwrap();
             assert!(cfg.contains(&format!("lambda = {}", 4 << k)), "{cfg}");
         }
-        // The published attempt is the best by (walks, valid, velocity), its .par published.
-        let i = r["published_attempt"].as_u64().unwrap() as usize;
-        let key = |a: &Value| {
-            let w = a["walks"] == true;
-            (
-                u8::from(w) + u8::from(w && a["valid"] == true),
-                a["velocity_mps"].as_f64().unwrap(),
-            )
-        };
-        for (j, a) in at.iter().enumerate() {
-            assert!(
-                key(a) <= key(&at[i]),
-                "{s}: attempt {j} beats the published {i}"
+        // Issue 26: no attempt reaches the nested step, so the step publishes the nested
+        // step's own parameters, marked so (and still a failure against this margin).
+        for a in at {
+            assert_eq!(a["reaches_nested"], false, "{s}: {a}");
+            assert!(!reaches(a, &r["nested"], 1000.0), "{s}: {a}");
+            let c = &a["candidates"];
+            assert!(c["tried"].as_u64().unwrap() >= 1, "{s}: {a}");
+            assert_eq!(
+                c["tried"],
+                c["slower"].as_u64().unwrap() + c["failing_bars"].as_u64().unwrap(),
+                "{s}: every candidate is below the nested step"
             );
         }
-        assert_eq!(
-            std::fs::read(at[i]["selected"].as_str().unwrap()).unwrap(),
-            std::fs::read(out.join(format!("ubg-{s}.par"))).unwrap()
+        assert_eq!(r["no_improvement"], true, "{s}");
+        assert!(r.get("published_attempt").is_none(), "{s}");
+        assert!(
+            r["choice"]
+                .as_str()
+                .unwrap()
+                .starts_with(&format!("no improvement over {n}: none of 3 attempts")),
+            "{s}: {}",
+            r["choice"]
         );
-        assert_eq!(r["run"], at[i]["folder"]);
-        assert!(!not_below(&at[i], &r["nested"], 1000.0));
+        assert_eq!(
+            std::fs::read(out.join(format!("ubg-{n}.par"))).unwrap(),
+            std::fs::read(out.join(format!("ubg-{s}.par"))).unwrap(),
+            "{s} publishes {n}'s parameters"
+        );
+        assert_eq!(r["replay"]["fitness"], u[n]["replay"]["fitness"], "{s}");
+        assert_eq!(r["run"], at[0]["folder"]);
     }
     // A killed study resumes the restart it was in: mark step 3 undone and take its last
     // restart away; it is re-run to the same bits (the seed is derived, not drawn).
@@ -501,7 +510,8 @@ fn quick_study_does_not_restart_a_step_at_or_above_its_nested_step() {
     let mut unrestarted = 0;
     for s in ["step2", "step3"] {
         let at = u[s]["attempts"].as_array().unwrap();
-        let first_ok = not_below(&at[0], &u[s]["nested"], -1000.0);
+        let first_ok = reaches(&at[0], &u[s]["nested"], -1000.0);
+        assert_eq!(at[0]["reaches_nested"], first_ok, "{s}: {at:?}");
         // Restarted exactly when the first attempt was below the nested step.
         assert_eq!(at.len() == 1, first_ok, "{s}: {at:?}");
         assert_eq!(
@@ -512,6 +522,7 @@ fn quick_study_does_not_restart_a_step_at_or_above_its_nested_step() {
         if first_ok {
             unrestarted += 1;
             assert_eq!(u[s]["nested_ok"], true, "{s}");
+            assert_eq!(u[s]["no_improvement"], false, "{s}");
             assert_eq!(u[s]["published_attempt"], 0);
             assert!(!err.contains(&format!("ubg {s}: best so far")), "{err}");
         }
@@ -528,8 +539,16 @@ fn quick_study_does_not_restart_a_step_at_or_above_its_nested_step() {
             Some((a, rest)) if a.starts_with("attempt ") => rest,
             _ => why,
         };
+        if u[s]["no_improvement"] == true {
+            // The nested step's parameters (issue 26), not a generation of this step.
+            assert!(why.starts_with("no improvement over step"), "{s}: {why}");
+            assert!(u[s].get("chosen_generation").is_none(), "{s}");
+            continue;
+        }
         assert!(
-            why.starts_with("best: ") || why.starts_with("best fails: "),
+            why.starts_with("best: ")
+                || why.starts_with("best fails: ")
+                || why.starts_with("best is "),
             "{s}: {why}"
         );
         let sel = u[s]["selected"].as_str().unwrap();
@@ -819,4 +838,51 @@ fn the_decoupled_variant_s_results_are_judged_by_its_own_rule() {
         "{}",
         j["cpg"]
     );
+}
+
+/// Issue 26: in the committed re-run no velocity step ends below the step nested in it, by
+/// the issue's definition (step k + 1's whole-replay velocity at least step k's − 0.005
+/// m/s, in every seed, UBG and TLU and the decoupled TLU), and a step marked "no
+/// improvement" publishes step k's parameters, byte for byte.
+#[test]
+fn committed_velocity_steps_are_not_below_their_nested_steps() {
+    let results = root().join("models/study/results");
+    let (mut compared, mut kept) = (0, 0);
+    let mut below = Vec::new();
+    for (folder, ctrls) in [
+        ("seeds", &["ubg", "tlu"][..]),
+        ("decoupled/seeds", &["tlu"][..]),
+    ] {
+        for seed in 1..=5 {
+            let dir = results.join(folder).join(format!("seed-{seed}"));
+            let st = study_json(&dir);
+            for c in ctrls {
+                let v = |k: u32| {
+                    st["controllers"][c][format!("step{k}")]["replay"]["summary"]["velocity_mps"]
+                        .as_f64()
+                        .unwrap_or_else(|| panic!("{}: {c} step{k} has no replay", dir.display()))
+                };
+                for k in 1..=2 {
+                    compared += 1;
+                    let d = v(k + 1) - v(k);
+                    if d < -study::restarts::NESTED_TOLERANCE_MPS {
+                        below.push(format!("{folder} seed {seed} {c} step{} {d:+.3}", k + 1));
+                    }
+                    let rec = &st["controllers"][c][format!("step{}", k + 1)];
+                    if rec["no_improvement"] == true {
+                        kept += 1;
+                        let par =
+                            |k: u32| std::fs::read(dir.join(format!("{c}-step{k}.par"))).unwrap();
+                        assert_eq!(par(k), par(k + 1), "{folder} seed {seed} {c} step{}", k + 1);
+                    }
+                }
+            }
+        }
+    }
+    assert_eq!(
+        compared, 30,
+        "5 seeds × (UBG, TLU, decoupled TLU) × 2 comparisons"
+    );
+    assert!(below.is_empty(), "nested failures: {below:?}");
+    println!("{compared} comparisons, 0 nested failures, {kept} no improvement");
 }
