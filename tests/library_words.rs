@@ -14,7 +14,13 @@ const LIBRARIES: [&str; 11] = [
 ];
 
 /// Literals that name a flag of ours and are not messages, each with why it may.
-const ALLOWED: [(&str, &str, &str); 2] = [
+const ALLOWED: [(&str, &str, &str); 6] = [
+    // sbatch's own options in the batch scripts (the CLI's flags of the same names pass
+    // their values through).
+    ("exec/src/slurm.rs", "--cpus-per-task", "an #SBATCH line"),
+    ("exec/src/slurm.rs", "--partition", "an #SBATCH line"),
+    ("exec/src/slurm.rs", "--account", "an #SBATCH line"),
+    ("exec/src/slurm.rs", "--time", "an #SBATCH line"),
     // The command line of one task that the SLURM batch scripts run.
     (
         "study/src/executor.rs",
@@ -29,9 +35,11 @@ const ALLOWED: [(&str, &str, &str); 2] = [
     ),
 ];
 
-/// Not done yet (render's animation options, issue 29's study part did not reach them):
-/// listed so that the test fails once they are gone and this list is stale.
-const NOT_YET: [(&str, &str); 3] = [
+/// Not done yet (render's animation options and a study preset's description; issue 29's
+/// study part did not reach them): listed so that the test fails once they are gone and
+/// this list is stale.
+const NOT_YET: [(&str, &str); 4] = [
+    ("study/src/spec.rs", "--executor"),
     ("render/src/anim.rs", "--fps"),
     ("render/src/anim.rs", "--from"),
     ("render/src/anim.rs", "--to"),
