@@ -1578,7 +1578,10 @@ mod tests {
         let d = tempfile::tempdir().unwrap();
         let f = write_aggregate(&s, d.path(), &Default::default(), &p).unwrap();
         let svg = std::fs::read_to_string(&f.figure).unwrap();
-        assert!(svg.contains(">\nstep 4\n</text>"), "the figure has the slot");
+        assert!(
+            svg.contains(">\nstep 4\n</text>"),
+            "the figure has the slot"
+        );
     }
 
     #[test]
