@@ -264,13 +264,8 @@ def openloop(labels, rows, accuracy, out_name):
     muscles = [model.getMuscles().get(i).getName() for i in range(model.getMuscles().getSize())]
     for name in muscles:
         # Row k+1 holds the excitation of step k (t_k, t_k+1]; row 0 that of step 0.
-        # PiecewiseConstantFunction is y_i on [x_i, x_i+1); breakpoints 1 ns early so that a
-        # step's start, at t_k to rounding, reads step k's excitation.
-        fn = osim.PiecewiseConstantFunction()
-        for k in range(steps):
-            fn.addPoint(times[k] - (1e-9 if k > 0 else 0.0), rows[k + 1][col[name + ".excitation"]])
         ctrl.addActuator(model.getMuscles().get(name))
-        ctrl.prescribeControlForActuator(name, fn)
+        ctrl.prescribeControlForActuator(name, osim.Constant(rows[1][col[name + ".excitation"]]))
     model.addController(ctrl)
     state = model.initSystem()
     set_state(model, state, labels, rows[0])
@@ -290,14 +285,24 @@ def openloop(labels, rows, accuracy, out_name):
         out.append(",".join([g(t)] + [g(coords.get(i).getValue(s)) for i in range(len(names))]
                             + [g(coords.get(i).getSpeedValue(s)) for i in range(len(names))]))
 
+    # As SCONE's ModelOpenSim4::AdvanceSimulationTo: set the step's controls (changing them
+    # invalidates nothing), TimeStepper::stepTo the step's end, realize Acceleration. So the
+    # first stage of each step reads the derivatives realized with the previous step's
+    # controls (AbstractIntegratorRep::stepTo realizes them only below Stage::Acceleration).
+    ctrl = osim.PrescribedController.safeDownCast(model.getControllerSet().get("openloop"))
+    fns = [osim.Constant.safeDownCast(ctrl.upd_ControlFunctions().get(i)) for i in range(len(muscles))]
     record(state, 0.0)
     for k in range(1, steps + 1):
+        for i, name in enumerate(muscles):
+            fns[i].setValue(rows[k][col[name + ".excitation"]])
         s = manager.integrate(times[k])
+        model.realizeAcceleration(s)
         record(s, times[k])
     with open(os.path.join(OUT, out_name), "w") as f:
         f.write(header())
         f.write("# H0918v3.osim open loop from openloop-input.sto (cpg-walk replay of H0918GaitRS2Osim4.par);"
-                " SemiExplicitEuler2, accuracy %s, max step %s s\n" % (g(accuracy), g(CONTROL_STEP)))
+                " SemiExplicitEuler2, accuracy %s, max step %s s; controls set between steps as SCONE\n"
+                % (g(accuracy), g(CONTROL_STEP)))
         f.write("t," + ",".join(names) + "," + ",".join(n + "_u" for n in names) + "\n")
         f.write("\n".join(out) + "\n")
 

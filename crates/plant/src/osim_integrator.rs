@@ -12,7 +12,7 @@
 //! growth after a step cut short by the report time) and `takeOneStep`'s choice of the step
 //! end (the control step's end when within 0.95…1.001 of a step).
 
-use crate::step::{forward_dynamics, integrate, refresh_excitations, stage_outputs, StepError};
+use crate::step::{forward_dynamics, integrate, stage_outputs, StepError};
 use crate::step::{Stall, MAX_STEPS_PER_CONTROL_STEP};
 use crate::{Data, Model, State, VecN};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -96,14 +96,27 @@ pub(crate) fn semi_explicit_euler2_steps(
     } else {
         max_step
     };
-    // The evaluation at the start: the last control step's final one when it matches.
+    // The evaluation at the start: the last control step's final one when it matches, with
+    // the excitations it was made with. SCONE sets the new controls between steps without
+    // invalidating Simbody's realized state (scone-core `ModelOpenSim4::AdvanceSimulationTo`:
+    // `UpdateControlValues`, then `TimeStepper::stepTo`; OpenSim `Model::getControls` caches
+    // them until q or u change), and `AbstractIntegratorRep::stepTo` realizes the derivatives
+    // at the step's start only when the state is below Stage::Acceleration: so the first
+    // internal step's ż₀ (ȧ) is that of the previous control step's excitations `held`; its
+    // retries too (ż₀ is the saved `getPreviousZDot`). Later stages and steps see the new ones.
+    let nm = model.num_muscles();
+    let mut held = [0.0; crate::MAX_MUSCLES];
     match data.cache {
         Some(c) if c.0 == *state && c.1 == *tau_ext => {
-            refresh_excitations(model, data, excitations)
+            held[..nm].copy_from_slice(&data.excitations[..nm]);
         }
-        _ => forward_dynamics(model, state, data, excitations, tau_ext, 0.0)?,
+        _ => {
+            held[..nm].copy_from_slice(&excitations[..nm]);
+            forward_dynamics(model, state, data, excitations, tau_ext, 0.0)?;
+        }
     }
     data.cache = None;
+    let mut first = true;
     let mut s0 = *state;
     let mut steps: u64 = 0;
     // `data` holds the evaluation at `s0`.
@@ -140,11 +153,18 @@ pub(crate) fn semi_explicit_euler2_steps(
         let (next, ok) = adjust_step(h, err, accuracy, limited, max_step);
         h = next;
         let ok = ok && s1.is_finite(model);
-        let at = if ok { &s1 } else { &s0 };
-        if forward_dynamics(model, at, data, excitations, tau_ext, 0.0).is_err() && ok {
+        let (at, u) = if ok {
+            (&s1, excitations)
+        } else if first {
+            (&s0, &held[..nm])
+        } else {
+            (&s0, excitations)
+        };
+        if forward_dynamics(model, at, data, u, tau_ext, 0.0).is_err() && ok {
             return Err(StepError::NonFinite { t: s1.t });
         }
         if ok {
+            first = false;
             s0 = s1;
             data.accepted_steps += 1;
         } else {
