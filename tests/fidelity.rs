@@ -285,28 +285,22 @@ fn scone_examples3_hyfydy_scenarios_run_unchanged() {
 const OSIM_PAR: &str = "models/opensim/init/H0918GaitRS2Osim4.par";
 const OSIM_SCENARIO: &str = "models/opensim/Gait2D - H0918 - OpenSim4.scone";
 
+/// Walks 20 s since the start-up keeps the t = 0 sensor frame of the first equilibrium and the
+/// first stage of each step sees the previous step's excitation, as SCONE's ModelOpenSim4
+/// (docs/status/i30-fall.md; it fell at 10.97 s without these, at 1.205 s before i30-osim2).
 #[test]
-#[ignore = "issue 30: the published OpenSim gait falls at 10.97 s (docs/status/i30-osim2.md)"]
 fn published_opensim_gait_walks_its_full_duration_unchanged() {
-    let (t, fell) = outcome(&replay(&root().join(OSIM_PAR), &root().join(OSIM_SCENARIO)));
-    assert!(!fell, "fell at {t} s");
+    let v = replay(&root().join(OSIM_PAR), &root().join(OSIM_SCENARIO));
+    let (t, fell) = outcome(&v);
+    println!("published OpenSim gait: {t} s, fitness {}", v["fitness"]);
+    assert!(!fell && (t - 20.0).abs() < 1e-9, "fell at {t} s");
 }
 
 #[test]
-#[ignore = "issue 30: few perturbed OpenSim replays walk 20 s (docs/status/i30-osim2.md)"]
+#[ignore = "issue 30: 7 of 30 perturbed OpenSim replays walk 20 s, falls 4.1-12.5 s (docs/status/i30-fall.md)"]
 fn published_opensim_gait_walks_under_small_perturbations() {
     let dir = tempfile::tempdir().unwrap();
     let (walked, falls) = perturbed_walks(dir.path(), OSIM_PAR, &root().join(OSIM_SCENARIO));
     println!("{walked}/30 perturbed OpenSim replays walk; falls at {falls:?}");
     assert!(walked >= 20, "{walked}/30 walk");
-}
-
-/// Guard while the acceptance tests fail: with ModelOpenSim4's start-up (activations from the
-/// controller, the sensor frame reset) the gait walks past 10 s; with the state file's
-/// activations it fell at 1.205 s.
-#[test]
-fn published_opensim_gait_walks_ten_seconds() {
-    let (t, _) = outcome(&replay(&root().join(OSIM_PAR), &root().join(OSIM_SCENARIO)));
-    println!("published OpenSim gait: {t} s");
-    assert!(t >= 10.0, "fell at {t} s");
 }

@@ -116,15 +116,13 @@ impl<'o> Episode<'o> {
         }
         // The t = 0 sensor frame stays the one at the state's activations: in the recorded
         // Hyfydy trace the sensors at t = 0 (`gastroc_r.F` 0.0773) are not the forces of
-        // the re-equilibrated state (`gastroc_r.mtu_force_norm` 0.1952).
+        // the re-equilibrated state (`gastroc_r.mtu_force_norm` 0.1952). ModelOpenSim4 too:
+        // its InitializeController ends with `m_DelayedSensors.Reset()`, but the reflexes read
+        // `AcquireDelayedSensor`'s SensorDelayAdapter storage (scone-core MuscleReflex.cpp,
+        // DofReflex.cpp, GaitStateController.cpp), whose t = 0 frame is written once, by
+        // `UpdateSensorDelayAdapters` in InitializeController's first step (Model.cpp).
         if obj.config.model.initialize_activations_from_controller {
             sim.initialize_activations_from_controller()?;
-            // ModelOpenSim4::InitializeController ends with m_DelayedSensors.Reset(): the
-            // t = 0 frame becomes the sensors of the re-equilibrated state (xo
-            // circular_buffer::reset zeroes it, UpdateSensorBufferValues writes the frame).
-            if obj.config.model.opensim_startup_activation.is_some() {
-                sim.resense()?;
-            }
         }
         let measure = obj.measure.instantiate(
             &obj.measure_model,

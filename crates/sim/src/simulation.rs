@@ -161,12 +161,6 @@ impl<'m> Simulation<'m> {
         Ok(())
     }
 
-    /// Replaces the newest sensor frame by the sensors of the current state (before the first
-    /// step: the t = 0 frame).
-    pub fn resense(&mut self) -> Result<()> {
-        self.sense().map_err(|e| Error::runtime(e.to_string()))
-    }
-
     fn sense(&mut self) -> std::result::Result<(), neuro::HistoryError> {
         fill_sensors(
             self.model,
