@@ -313,3 +313,25 @@ fn the_cpg_takes_over_once_periodic_and_an_early_switch_fails_the_rule() {
         assert!(num(&fell, "fitness") > num(&s, "fitness") + 10.0);
     }
 }
+
+#[test]
+fn the_opensim_gait_optimized_on_cpg_walk_walks_20_s_replayed_bare() {
+    // Issue 30 (models/osim/README.md): SCONE's OpenSim example optimized on this engine,
+    // replayed with no --scenario (its `.scone` beside it), to the bit of the run's best.
+    // It walks 40 s too (fitness 0.8681).
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = dir.path().join("osim.mcap");
+    let o = common::succeeds(
+        common::bin()
+            .args([
+                "replay",
+                "models/osim/rs2-h0918v3-osim.par",
+                "--json",
+                "--out",
+            ])
+            .arg(&mcap),
+    );
+    let s: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_walks(&s, 20.0);
+    assert_eq!(num(&s, "fitness"), 0.8729968298883461);
+}
