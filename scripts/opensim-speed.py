@@ -1,57 +1,119 @@
 #!/usr/bin/env python3
-"""OpenSim 4.6's half of scripts/opensim-speed.sh: H0918v3.osim from SCONE's initial state
-(InitStateH0918Gait10ActA.zml: coordinates, speeds, activations; fibres equilibrated) under a
-constant excitation of every muscle (open loop), integrated with SemiExplicitEuler2 at
-accuracy 0.001 and a 5 ms maximum step (SCONE ModelOpenSim4's defaults, max step = control
-step). Prints one JSON line.  Usage: opensim-speed.py [SECONDS] [EXCITATION]"""
+"""OpenSim 4.6's half of scripts/opensim-speed.sh (issue 30, speed side by side).
+
+H0918v3.osim open loop from the t = 0 state of tests/data/opensim-reference/openloop-input.sto
+(cpg-walk's replay of SCONE's H0918GaitRS2Osim4.par: coordinates, speeds, activations, fibre
+lengths) with that replay's excitations held over each 5 ms control step, as
+scripts/opensim-reference.py's `openloop` (the committed conformance run): SemiExplicitEuler2,
+accuracy 0.001, max step = the control step (SCONE ModelOpenSim4's defaults), one
+Manager.integrate per control step (SCONE steps its TimeStepper to each control step).
+The run is repeated REPEATS times (a fresh Manager each): the fastest run's figures, and the
+shortest on-CPU time of the thread (not counting waits for a shared core).
+
+Step counts come from Simbody's Integrator (getNumStepsTaken/Attempted, getNumRealizations),
+which OpenSim's Python API does not wrap: they are called through ctypes on the pointer that
+Manager.getIntegrator() returns (Itanium C++ ABI: `this` is the first argument).
+
+Prints one JSON line. Usage: opensim-speed.py [REPEATS [ACCURACY]]"""
+import ctypes
 import json
 import os
-import re
 import sys
 import time
 
 import opensim as osim
 
-ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "models", "opensim")
-seconds = float(sys.argv[1]) if len(sys.argv) > 1 else 1.0
-u = float(sys.argv[2]) if len(sys.argv) > 2 else 0.05
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+MODEL = os.path.join(ROOT, "models", "opensim", "models", "H0918v3.osim")
+INPUT = os.path.join(ROOT, "tests", "data", "opensim-reference", "openloop-input.sto")
+CONTROL_STEP = 0.005  # the scenario's fixed_control_step_size
+repeats = int(sys.argv[1]) if len(sys.argv) > 1 else 3
+accuracy = float(sys.argv[2]) if len(sys.argv) > 2 else 0.001
+
+_math = ctypes.CDLL(os.path.join(os.path.dirname(osim.__file__), "libSimTKmath.so"))
+
+
+def counter(name):
+    f = getattr(_math, name)
+    f.restype = ctypes.c_int
+    f.argtypes = [ctypes.c_void_p]
+    return f
+
+
+STEPS_TAKEN = counter("_ZNK5SimTK10Integrator16getNumStepsTakenEv")
+STEPS_ATTEMPTED = counter("_ZNK5SimTK10Integrator20getNumStepsAttemptedEv")
+REALIZATIONS = counter("_ZNK5SimTK10Integrator18getNumRealizationsEv")
+
+
+def counts(manager):
+    p = ctypes.c_void_p(int(manager.getIntegrator()))
+    return STEPS_TAKEN(p), STEPS_ATTEMPTED(p), REALIZATIONS(p)
+
+
+def read_sto(path):
+    with open(path) as f:
+        lines = f.read().splitlines()
+    i = lines.index("endheader")
+    labels = lines[i + 1].split("\t")
+    rows = [[float(x) for x in l.split("\t")] for l in lines[i + 2:] if l]
+    return labels, rows
+
 
 osim.Logger.removeFileSink()
 osim.Logger.setLevelString("error")
-model = osim.Model(os.path.join(ROOT, "models", "H0918v3.osim"))
+labels, rows = read_sto(INPUT)
+col = {l: i for i, l in enumerate(labels)}
+steps = len(rows) - 1
+times = [r[0] for r in rows]
+model = osim.Model(MODEL)
 ctrl = osim.PrescribedController()
-for i in range(model.getMuscles().getSize()):
-    ctrl.addActuator(model.getMuscles().get(i))
-    ctrl.prescribeControlForActuator(model.getMuscles().get(i).getName(), osim.Constant(u))
+muscles = [model.getMuscles().get(i).getName() for i in range(model.getMuscles().getSize())]
+for name in muscles:
+    # as opensim-reference.py: row k+1 holds step k's excitation, breakpoints 1 ns early
+    fn = osim.PiecewiseConstantFunction()
+    for k in range(steps):
+        fn.addPoint(times[k] - (1e-9 if k > 0 else 0.0), rows[k + 1][col[name + ".excitation"]])
+    ctrl.addActuator(model.getMuscles().get(name))
+    ctrl.prescribeControlForActuator(name, fn)
 model.addController(ctrl)
 state = model.initSystem()
-
-blocks = {}
-text = open(os.path.join(ROOT, "init", "InitStateH0918Gait10ActA.zml")).read()
-for name, body in re.findall(r"(\w+)\s*\{([^}]*)\}", text):
-    blocks[name] = dict((k, float(v)) for k, v in re.findall(r"(\w+)\s*=\s*([-+0-9.eE]+)", body))
 coords = model.getCoordinateSet()
-for k, v in blocks.get("values", {}).items():
-    coords.get(k).setValue(state, v, False)
-for k, v in blocks.get("velocities", {}).items():
-    coords.get(k).setSpeedValue(state, v)
-for k, v in blocks.get("activations", {}).items():
-    model.getMuscles().get(k).setActivation(state, v)
-model.assemble(state)
-model.equilibrateMuscles(state)
+for i in range(coords.getSize()):
+    c = coords.get(i)
+    c.setValue(state, rows[0][col[c.getName()]], False)
+    c.setSpeedValue(state, rows[0][col[c.getName() + "_u"]])
+for name in muscles:
+    mus = osim.Millard2012EquilibriumMuscle.safeDownCast(model.getMuscles().get(name))
+    mus.setActivation(state, rows[0][col[name + ".activation"]])
+    mus.setFiberLength(state, rows[0][col[name + ".fiber_length"]])
 
-best = None
-for _ in range(2):
-    s = osim.State(state)
+best, cpu = None, float("inf")
+for _ in range(max(repeats, 1)):
     manager = osim.Manager(model)
     manager.setIntegratorMethod(osim.Manager.IntegratorMethod_SemiExplicitEuler2)
-    manager.setIntegratorAccuracy(1e-3)
-    manager.setIntegratorMaximumStepSize(0.005)
-    manager.initialize(s)
-    t0 = time.perf_counter()
-    end = manager.integrate(seconds)
+    manager.setIntegratorAccuracy(accuracy)
+    manager.setIntegratorMaximumStepSize(CONTROL_STEP)
+    manager.setWriteToStorage(False)
+    manager.setPerformAnalyses(False)
+    manager.initialize(osim.State(state))
+    taken = attempted = realized = 0
+    last = (0, 0, 0)
+    t0, c0 = time.perf_counter(), time.thread_time()
+    for k in range(1, steps + 1):
+        manager.integrate(times[k])
+        c = counts(manager)
+        # a Manager re-initialising its integrator per call would restart its counters
+        d = [b - a if b >= a else b for a, b in zip(last, c)]
+        taken, attempted, realized = taken + d[0], attempted + d[1], realized + d[2]
+        last = c
     wall = time.perf_counter() - t0
-    if best is None or wall < best[0]:
-        best = (wall, end.getTime())
-print(json.dumps({"engine": "opensim " + osim.GetVersion(), "simulated_s": best[1],
-                  "wall_s": best[0], "realtime_factor": best[1] / best[0]}))
+    cpu = min(cpu, time.thread_time() - c0)
+    end = manager.getState().getTime()
+    if best is None or wall < best["wall_s"]:
+        best = {"engine": "opensim " + osim.GetVersion(), "simulated_s": end, "wall_s": wall,
+                "realtime_factor": end / wall, "steps_taken": taken,
+                "steps_attempted": attempted, "realizations": realized,
+                "knee_angle_l_end": coords.get("knee_angle_l").getValue(manager.getState())}
+best["cpu_s"] = cpu
+print(json.dumps(best))

@@ -1,29 +1,88 @@
-//! cpg-walk's half of `scripts/opensim-speed.sh`: H0918v3.osim from SCONE's initial state
-//! under constant excitations (open loop), SCONE `ModelOpenSim4`'s default integrator
-//! (`SemiExplicitEuler2`, accuracy 0.001, max step = the 5 ms control step).
-//! `cargo run -p plant --release --example osim_speed -- [SECONDS] [EXCITATION]`
+//! cpg-walk's half of `scripts/opensim-speed.sh` (issue 30, speed side by side): H0918v3.osim
+//! open loop from the t = 0 state of `tests/data/opensim-reference/openloop-input.sto`
+//! (cpg-walk's replay of H0918GaitRS2Osim4.par) with its excitations held over each 5 ms
+//! control step (row k + 1 holds step k's), as the conformance test `openloop_*` and
+//! `scripts/opensim-speed.py`; SCONE `ModelOpenSim4`'s default integrator
+//! (`SemiExplicitEuler2`, accuracy 0.001, max step = the control step). Prints one JSON line:
+//! the fastest of REPEATS runs.
+//! `cargo run -p plant --release --example osim_speed -- [REPEATS [ACCURACY]]`
 use plant::*;
-fn main() {
-    let args: Vec<f64> = std::env::args()
-        .skip(1)
-        .map(|a| a.parse().unwrap())
+
+/// A `.sto`'s labels and rows (after `endheader`; the first column is time).
+fn read_sto(path: &str) -> (Vec<String>, Vec<Vec<f64>>) {
+    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
+    let mut lines = text.lines().skip_while(|l| *l != "endheader").skip(1);
+    let labels = lines
+        .next()
+        .unwrap()
+        .split('\t')
+        .map(str::to_string)
         .collect();
-    let seconds = args.first().copied().unwrap_or(1.0);
-    let u = args.get(1).copied().unwrap_or(0.05);
-    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../../models/opensim");
-    let mut m = Model::from_file(format!("{root}/models/H0918v3.osim")).unwrap();
-    m.settings.integrator = plant::Integrator::SemiExplicitEuler2 { accuracy: 0.001 };
-    let init = read_init_state(&m, format!("{root}/init/InitStateH0918Gait10ActA.zml")).unwrap();
-    let mut best: Option<bench::BenchResult> = None;
-    for _ in 0..3 {
-        let r = bench::simulate_constant_excitation(&m, &init, seconds, u, 0.005);
+    let rows = lines
+        .filter(|l| !l.is_empty())
+        .map(|l| l.split('\t').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    (labels, rows)
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let repeats: usize = args.first().map_or(3, |a| a.parse().unwrap());
+    let accuracy: f64 = args.get(1).map_or(0.001, |a| a.parse().unwrap());
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
+    let mut m = Model::from_file(format!("{root}/models/opensim/models/H0918v3.osim")).unwrap();
+    m.settings.integrator = plant::Integrator::SemiExplicitEuler2 { accuracy };
+    let (labels, rows) = read_sto(&format!(
+        "{root}/tests/data/opensim-reference/openloop-input.sto"
+    ));
+    let col = |name: &str| labels.iter().position(|l| l == name).unwrap();
+    let mut s = State::zeros();
+    for (i, d) in m.dofs.iter().enumerate() {
+        s.q[i] = rows[0][col(&d.name)];
+        s.qd[i] = rows[0][col(&format!("{}_u", d.name))];
+    }
+    let names = m.muscle_names();
+    for (i, n) in names.iter().enumerate() {
+        s.muscles[i].activation = rows[0][col(&format!("{n}.activation"))];
+        s.muscles[i].fiber_length = rows[0][col(&format!("{n}.fiber_length"))];
+    }
+    let exc: Vec<Vec<f64>> = rows[1..]
+        .iter()
+        .map(|r| {
+            names
+                .iter()
+                .map(|n| r[col(&format!("{n}.excitation"))])
+                .collect()
+        })
+        .collect();
+    let dt = rows[1][0] - rows[0][0];
+    // Wall and on-CPU time of the thread, each its own minimum over the runs (a shared
+    // machine only ever adds time; on-CPU time does not count waits for a core).
+    let (mut best, mut cpu) = (None::<bench::BenchResult>, f64::INFINITY);
+    for _ in 0..repeats.max(1) {
+        let c0 = cpu_time::ThreadTime::now();
+        let r = bench::simulate_open_loop(&m, &s, &exc, dt);
+        cpu = cpu.min(c0.elapsed().as_secs_f64());
         if best.is_none_or(|b| r.wall_s < b.wall_s) {
             best = Some(r);
         }
     }
     let b = best.unwrap();
+    let knee = m
+        .dofs
+        .iter()
+        .position(|d| d.name == "knee_angle_l")
+        .unwrap();
     println!(
-        "{{\"engine\": \"cpg-walk\", \"simulated_s\": {}, \"wall_s\": {:.6}, \"realtime_factor\": {:.2}, \"steps\": {}, \"non_finite\": {}}}",
-        b.simulated_s, b.wall_s, b.realtime_factor, b.steps, b.non_finite
+        "{{\"engine\": \"cpg-walk\", \"simulated_s\": {}, \"wall_s\": {:.6}, \"cpu_s\": {:.6}, \"realtime_factor\": {:.3}, \"steps_taken\": {}, \"steps_attempted\": {}, \"evaluations\": {}, \"non_finite\": {}, \"knee_angle_l_end\": {:?}}}",
+        b.simulated_s,
+        b.wall_s,
+        cpu,
+        b.realtime_factor,
+        b.accepted_steps,
+        b.accepted_steps + b.rejected_steps,
+        b.evaluations,
+        b.non_finite,
+        b.final_state.q[knee]
     );
 }

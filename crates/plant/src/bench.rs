@@ -26,6 +26,10 @@ pub struct BenchResult {
     /// `Data::rejected_steps`): one dynamics evaluation each; with error control not `steps`.
     pub accepted_steps: u64,
     pub rejected_steps: u64,
+    /// Dynamics evaluations (`Data::evaluations`; Simbody: realizations) [-].
+    pub evaluations: u64,
+    /// The state at the end (to check that two builds ran the same trajectory).
+    pub final_state: State,
 }
 
 /// Simulates `seconds` [s] from `init` with every excitation fixed at `excitation` [-], in
@@ -38,15 +42,39 @@ pub fn simulate_constant_excitation(
     dt_control: f64,
 ) -> BenchResult {
     let u = vec![excitation; model.num_muscles()];
+    let n_ctrl = (seconds / dt_control).round().max(0.0) as usize;
+    simulate(model, init, n_ctrl, dt_control, |_| &u)
+}
+
+/// Simulates from `init` open loop, control step k (of `dt_control` [s]) holding
+/// `excitations[k]` [-] (one per muscle), and times it.
+pub fn simulate_open_loop(
+    model: &Model,
+    init: &State,
+    excitations: &[Vec<f64>],
+    dt_control: f64,
+) -> BenchResult {
+    simulate(model, init, excitations.len(), dt_control, |k| {
+        &excitations[k]
+    })
+}
+
+/// `n_ctrl` control steps of `dt_control` [s] from `init`, step k holding `u(k)`, timed.
+fn simulate<'u>(
+    model: &Model,
+    init: &State,
+    n_ctrl: usize,
+    dt_control: f64,
+    u: impl Fn(usize) -> &'u [f64],
+) -> BenchResult {
     let mut s = *init;
     let mut d = Data::new(model);
-    let n_ctrl = (seconds / dt_control).round().max(0.0) as u64;
     let sub = (dt_control / model.settings.substep).round().max(1.0) as u64;
     let start = Instant::now();
     let mut done = 0;
     let mut non_finite = false;
-    for _ in 0..n_ctrl {
-        match step::step(model, &mut s, &mut d, &u, dt_control) {
+    for k in 0..n_ctrl {
+        match step::step(model, &mut s, &mut d, u(k), dt_control) {
             Ok(()) => done += 1,
             Err(
                 StepError::NonFinite { .. }
@@ -80,6 +108,8 @@ pub fn simulate_constant_excitation(
         non_finite,
         accepted_steps: d.accepted_steps,
         rejected_steps: d.rejected_steps,
+        evaluations: d.evaluations,
+        final_state: s,
     }
 }
 

@@ -12,7 +12,9 @@
 //! growth after a step cut short by the report time) and `takeOneStep`'s choice of the step
 //! end (the control step's end when within 0.95…1.001 of a step).
 
-use crate::step::{forward_dynamics, integrate, refresh_excitations, stage_outputs, StepError};
+use crate::step::{
+    forward_dynamics, integrate, refresh_excitations, stage_outputs, Rates, StepError,
+};
 use crate::step::{Stall, MAX_STEPS_PER_CONTROL_STEP};
 use crate::{Data, Model, State, VecN};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -124,6 +126,9 @@ pub(crate) fn semi_explicit_euler2_steps(
         let remaining = t_end - s0.t;
         let limited = remaining < 0.95 * h;
         let h_try = if remaining > 1.001 * h { h } else { remaining };
+        // The rates at s0, for a retry after a rejection (Simbody too keeps the step start's
+        // derivatives: one realization per attempt plus one per accepted step).
+        let r0 = Rates::of(data);
         let mut big = s0;
         integrate(&mut big, data, h_try);
         let mut s1 = s0;
@@ -140,9 +145,12 @@ pub(crate) fn semi_explicit_euler2_steps(
         let (next, ok) = adjust_step(h, err, accuracy, limited, max_step);
         h = next;
         let ok = ok && s1.is_finite(model);
-        let at = if ok { &s1 } else { &s0 };
-        if forward_dynamics(model, at, data, excitations, tau_ext, 0.0).is_err() && ok {
-            return Err(StepError::NonFinite { t: s1.t });
+        if ok {
+            if forward_dynamics(model, &s1, data, excitations, tau_ext, 0.0).is_err() {
+                return Err(StepError::NonFinite { t: s1.t });
+            }
+        } else {
+            r0.restore(data);
         }
         if ok {
             s0 = s1;

@@ -134,6 +134,9 @@ pub struct Data {
     pub accepted_steps: u64,
     /// Variable steps rejected so far (error above the accuracy) [-].
     pub rejected_steps: u64,
+    /// Dynamics evaluations so far (kinematics → forces → q̈; what Simbody counts as
+    /// realizations) [-].
+    pub evaluations: u64,
     /// The (state, external force, substep) the fields above were evaluated for, so the first
     /// substep of the next control step reuses them and only refreshes activation rates.
     pub(crate) cache: Option<(State, VecN, f64)>,
@@ -207,6 +210,7 @@ impl Data {
             step_size: 0.0,
             accepted_steps: 0,
             rejected_steps: 0,
+            evaluations: 0,
             cache: None,
             msc: MuscleScratch::new(model),
         }
@@ -365,6 +369,7 @@ pub(crate) fn forward_dynamics(
     h: f64,
 ) -> Result<(), StepError> {
     d.t = s.t;
+    d.evaluations += 1;
     stage_kinematics(model, s, d);
     let mut qf = *tau_ext;
     stage_passive_forces(model, s, d, &mut qf);
@@ -662,6 +667,47 @@ pub(crate) fn integrate(s: &mut State, d: &Data, h: f64) {
         st.fiber_velocity = vel[m];
     }
     s.t += h;
+}
+
+/// What [`integrate`] reads from an evaluation: q̈ and the muscle states' rates (an error-
+/// controlled integrator keeps them for the step's start, so that a rejected step retries
+/// from there without evaluating it again).
+#[derive(Clone, Copy)]
+pub(crate) struct Rates {
+    qacc: VecN,
+    activation_rate: [f64; MAX_MUSCLES],
+    fiber_length: [f64; MAX_MUSCLES],
+    fiber_velocity: [f64; MAX_MUSCLES],
+}
+
+impl Rates {
+    /// `d`'s rates.
+    #[inline(always)]
+    pub(crate) fn of(d: &Data) -> Rates {
+        let o = &d.msc.output;
+        let nm = d.muscles.len();
+        let mut r = Rates {
+            qacc: d.qacc,
+            activation_rate: [0.0; MAX_MUSCLES],
+            fiber_length: [0.0; MAX_MUSCLES],
+            fiber_velocity: [0.0; MAX_MUSCLES],
+        };
+        r.activation_rate[..nm].copy_from_slice(&o.activation_rate[..nm]);
+        r.fiber_length[..nm].copy_from_slice(&o.fiber_length[..nm]);
+        r.fiber_velocity[..nm].copy_from_slice(&o.fiber_velocity[..nm]);
+        r
+    }
+
+    /// Puts them back into `d` (its other fields stay those of its last evaluation).
+    #[inline(always)]
+    pub(crate) fn restore(&self, d: &mut Data) {
+        let o = &mut d.msc.output;
+        let nm = d.muscles.len();
+        d.qacc = self.qacc;
+        o.activation_rate[..nm].copy_from_slice(&self.activation_rate[..nm]);
+        o.fiber_length[..nm].copy_from_slice(&self.fiber_length[..nm]);
+        o.fiber_velocity[..nm].copy_from_slice(&self.fiber_velocity[..nm]);
+    }
 }
 
 /// Advances one control step `dt_control` [s] with the excitations held (zero-order hold),
