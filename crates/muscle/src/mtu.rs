@@ -87,16 +87,22 @@ impl MuscleParams {
                 (c, s.fiber, s.f_se, active, s.f_pe - s.f_be, s.v)
             }
             MuscleModel::OpenSimMillard { beta } => {
-                let owned;
                 let k = match &self.opensim_curves {
                     Some(k) => &**k,
-                    None => {
-                        owned = default_curves();
-                        &owned
-                    }
+                    None => default_curves(),
                 };
                 let c = crate::osim_millard::consts(self, k);
-                let s = crate::osim_millard::solve(&c, k, beta, a, state.fiber_length, l_mtu);
+                // The previous velocity in the solve's unit, v_max l_opt per second.
+                let v_prev = state.fiber_velocity * c.inv_l_opt / self.max_contraction_velocity;
+                let s = crate::osim_millard::solve(
+                    &c,
+                    k,
+                    beta,
+                    a,
+                    state.fiber_length,
+                    l_mtu,
+                    if v_prev.is_finite() { v_prev } else { 0.0 },
+                );
                 (c, s.fiber, s.f_t, s.active, s.passive, s.v)
             }
         };
@@ -150,14 +156,13 @@ impl MuscleParams {
                 })
             }
             MuscleModel::OpenSimMillard { .. } => {
-                let k = self
-                    .opensim_curves
-                    .as_deref()
-                    .copied()
-                    .unwrap_or_else(default_curves);
-                let c = crate::osim_millard::consts(self, &k);
+                let k = match &self.opensim_curves {
+                    Some(k) => &**k,
+                    None => default_curves(),
+                };
+                let c = crate::osim_millard::consts(self, k);
                 bisect(c.l_min, c.l_max, l_mtu, |l| {
-                    crate::osim_millard::static_residual(&c, &k, a, l, l_mtu)
+                    crate::osim_millard::static_residual(&c, k, a, l, l_mtu)
                 })
             }
         }
@@ -202,9 +207,11 @@ fn bisect(mut lo: f64, mut hi: f64, l_mtu: f64, r: impl Fn(f64) -> f64) -> f64 {
 }
 
 /// OpenSim's default Millard curves (for a muscle without its own).
-fn default_curves() -> crate::osim_curves::MillardCurves {
+fn default_curves() -> &'static crate::osim_curves::MillardCurves {
     use crate::osim_curves::*;
-    MillardCurves {
+    // Built once: a curve's build inverts its u(x) table.
+    static CURVES: std::sync::OnceLock<MillardCurves> = std::sync::OnceLock::new();
+    CURVES.get_or_init(|| MillardCurves {
         active_force_length: ActiveForceLength::default()
             .curve()
             .expect("defaults are valid"),
@@ -217,5 +224,5 @@ fn default_curves() -> crate::osim_curves::MillardCurves {
         tendon_force_length: TendonForceLength::opensim_default()
             .curve()
             .expect("defaults are valid"),
-    }
+    })
 }

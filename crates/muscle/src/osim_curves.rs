@@ -21,6 +21,9 @@ pub const MAX_SEGMENTS: usize = 5;
 /// OpenSim's `UTOL`: the x tolerance of the u(x) inversion.
 const UTOL: f64 = f64::EPSILON * 1e2;
 
+/// Intervals of each segment's table of u(x) (the inversion's first guess).
+const GUESS_INTERVALS: usize = 32;
+
 /// A curve parameter that OpenSim rejects: the property's name and why.
 #[derive(Clone, Debug, PartialEq)]
 pub struct CurveError {
@@ -54,6 +57,40 @@ pub struct SmoothSegmented {
     pub y1: f64,
     pub dydx0: f64,
     pub dydx1: f64,
+    /// Per segment, u and du/dx [1/-] at `GUESS_INTERVALS` + 1 evenly spaced x from the
+    /// segment's start to its end: a cubic Hermite guess of u(x) for the Newton inversion, as
+    /// OpenSim's `SmoothSegmentedFunction` guesses u with its spline `_arraySplineUX`
+    /// (`SegmentedQuinticBezierToolkit::calcU`); Newton then ends at the same tolerance.
+    guess: [[[f64; 2]; GUESS_INTERVALS + 1]; MAX_SEGMENTS],
+    /// Per segment, x(u) and y(u) in the power basis (Horner's rule: 10 operations, where
+    /// the Bernstein form costs 25): coefficients of u⁰ … u⁵.
+    cx: [[f64; 6]; MAX_SEGMENTS],
+    cy: [[f64; 6]; MAX_SEGMENTS],
+}
+
+/// Power-basis coefficients of the quintic Bézier polynomial with control values `p`:
+/// c_j = C(5, j) Σ_k C(j, k) (−1)^(j−k) p_k.
+fn power_basis(p: &[f64; 6]) -> [f64; 6] {
+    [
+        p[0],
+        5.0 * (p[1] - p[0]),
+        10.0 * (p[0] - 2.0 * p[1] + p[2]),
+        10.0 * (3.0 * (p[1] - p[2]) + p[3] - p[0]),
+        5.0 * (p[0] - 4.0 * p[1] + 6.0 * p[2] - 4.0 * p[3] + p[4]),
+        p[5] - p[0] + 5.0 * (p[1] - p[4]) + 10.0 * (p[3] - p[2]),
+    ]
+}
+
+/// The polynomial with power-basis coefficients `c` at u (Horner's rule).
+#[inline(always)]
+fn horner(u: f64, c: &[f64; 6]) -> f64 {
+    c[0] + u * (c[1] + u * (c[2] + u * (c[3] + u * (c[4] + u * c[5]))))
+}
+
+/// Its derivative d/du.
+#[inline(always)]
+fn horner_du(u: f64, c: &[f64; 6]) -> f64 {
+    c[1] + u * (2.0 * c[2] + u * (3.0 * c[3] + u * (4.0 * c[4] + u * (5.0 * c[5]))))
 }
 
 /// `SegmentedQuinticBezierToolkit::calcQuinticBezierCornerControlPoints`: a segment from
@@ -87,8 +124,9 @@ fn scale_curviness(c: f64) -> f64 {
     0.1 + 0.8 * c
 }
 
-/// Quintic Bézier value at u (`calcQuinticBezierCurveDerivU`, order 0, same operation order).
-#[inline]
+/// Quintic Bézier value at u (`calcQuinticBezierCurveDerivU`, order 0, same operation order):
+/// OpenSim's form, against which the tests check [`horner`].
+#[cfg(test)]
 fn bez(u: f64, p: &[f64; 6]) -> f64 {
     let u5 = 1.0;
     let u4 = u;
@@ -113,7 +151,7 @@ fn bez(u: f64, p: &[f64; 6]) -> f64 {
 }
 
 /// dB/du (`calcQuinticBezierCurveDerivU`, order 1).
-#[inline]
+#[cfg(test)]
 fn bez_du(u: f64, p: &[f64; 6]) -> f64 {
     let t1 = u * u;
     let t2 = t1 * t1;
@@ -149,7 +187,7 @@ impl SmoothSegmented {
             px[i] = *x;
             py[i] = *y;
         }
-        SmoothSegmented {
+        let mut f = SmoothSegmented {
             px,
             py,
             n: segs.len(),
@@ -159,7 +197,24 @@ impl SmoothSegmented {
             y1,
             dydx0,
             dydx1,
+            guess: [[[0.0; 2]; GUESS_INTERVALS + 1]; MAX_SEGMENTS],
+            cx: [[0.0; 6]; MAX_SEGMENTS],
+            cy: [[0.0; 6]; MAX_SEGMENTS],
+        };
+        for i in 0..f.n {
+            f.cx[i] = power_basis(&f.px[i]);
+            f.cy[i] = power_basis(&f.py[i]);
         }
+        for i in 0..f.n {
+            let p = f.px[i];
+            for j in 0..=GUESS_INTERVALS {
+                let x = p[0] + (p[5] - p[0]) * (j as f64 / GUESS_INTERVALS as f64);
+                let u = f.newton_u(i, x, f.linear_u(i, x));
+                let dxdu = horner_du(u, &f.cx[i]);
+                f.guess[i][j] = [u, if dxdu > 0.0 { 1.0 / dxdu } else { 0.0 }];
+            }
+        }
+        f
     }
 
     /// `calcIndex`: the first segment with x in [start, end), else the last.
@@ -176,20 +231,57 @@ impl SmoothSegmented {
         0
     }
 
-    /// u with x(u) = x on segment `i`, to |x(u) − x| ≤ `UTOL`.
+    /// The linear guess of u(x) on segment `i`.
     #[inline]
-    fn solve_u(&self, i: usize, x: f64) -> f64 {
+    fn linear_u(&self, i: usize, x: f64) -> f64 {
         let p = &self.px[i];
-        let (mut lo, mut hi) = (0.0f64, 1.0f64);
-        // Linear first guess within the segment.
         let span = p[5] - p[0];
-        let mut u = if span != 0.0 {
+        if span != 0.0 {
             ((x - p[0]) / span).clamp(0.0, 1.0)
         } else {
             0.5
-        };
+        }
+    }
+
+    /// The table's cubic Hermite guess of u(x) on segment `i` (`guess`), in [0, 1].
+    #[inline]
+    fn table_u(&self, i: usize, x: f64) -> f64 {
+        let p = &self.px[i];
+        let span = p[5] - p[0];
+        if !(span > 0.0) {
+            return self.linear_u(i, x);
+        }
+        let n = GUESS_INTERVALS as f64;
+        let t = ((x - p[0]) / span * n).clamp(0.0, n);
+        let j = (t as usize).min(GUESS_INTERVALS - 1);
+        let (a, b) = (self.guess[i][j], self.guess[i][j + 1]);
+        let (s, h) = (t - j as f64, span / n);
+        let (s2, s3) = (s * s, s * s * s);
+        let u = (2.0 * s3 - 3.0 * s2 + 1.0) * a[0]
+            + (s3 - 2.0 * s2 + s) * h * a[1]
+            + (3.0 * s2 - 2.0 * s3) * b[0]
+            + (s3 - s2) * h * b[1];
+        if u.is_finite() {
+            u.clamp(0.0, 1.0)
+        } else {
+            self.linear_u(i, x)
+        }
+    }
+
+    /// u with x(u) = x on segment `i`, to |x(u) − x| ≤ `UTOL`.
+    #[inline]
+    fn solve_u(&self, i: usize, x: f64) -> f64 {
+        self.newton_u(i, x, self.table_u(i, x))
+    }
+
+    /// Newton's method from `u` for x(u) = x on segment `i`, kept inside the bracket that
+    /// the iterates establish (bisection where Newton leaves it).
+    #[inline]
+    fn newton_u(&self, i: usize, x: f64, mut u: f64) -> f64 {
+        let p = &self.cx[i];
+        let (mut lo, mut hi) = (0.0f64, 1.0f64);
         for _ in 0..100 {
-            let f = bez(u, p) - x;
+            let f = horner(u, p) - x;
             if f.abs() <= UTOL {
                 break;
             }
@@ -199,7 +291,7 @@ impl SmoothSegmented {
             } else {
                 lo = u;
             }
-            let df = bez_du(u, p);
+            let df = horner_du(u, p);
             let mut next = if df != 0.0 { u - f / df } else { f64::NAN };
             if !(next > lo && next < hi) {
                 next = 0.5 * (lo + hi);
@@ -210,6 +302,74 @@ impl SmoothSegmented {
             u = next;
         }
         u
+    }
+
+    /// The root v of a·y(v) + b·v = target (a ≥ 0, b > 0: strictly increasing in v) and
+    /// y(v), to |a·y + b·v − target| ≤ `tol`, from the first guess `guess`. Newton's method in
+    /// the Bézier parameter u, not in v: each iterate is a point (x(u), y(u)) of the curve, so
+    /// no iterate needs the inversion u(x) (Millard's damped force–velocity equilibrium calls
+    /// y(v) once per Newton step in v otherwise). Outside [x0, x1] the curve is a line and the
+    /// root is exact.
+    #[inline]
+    pub fn solve_damped(&self, a: f64, b: f64, target: f64, tol: f64, guess: f64) -> (f64, f64) {
+        let g0 = a * self.y0 + b * self.x0 - target;
+        if g0 >= 0.0 {
+            let v = self.x0 - g0 / (a * self.dydx0 + b);
+            return (v, self.y0 + self.dydx0 * (v - self.x0));
+        }
+        let g1 = a * self.y1 + b * self.x1 - target;
+        if g1 <= 0.0 {
+            let v = self.x1 - g1 / (a * self.dydx1 + b);
+            return (v, self.y1 + self.dydx1 * (v - self.x1));
+        }
+        // The root is inside (x0, x1): a bracket in v that the iterates shrink.
+        let (mut lo, mut hi) = (self.x0, self.x1);
+        let v = if guess > lo && guess < hi {
+            guess
+        } else {
+            0.5 * (lo + hi)
+        };
+        let mut i = self.index(v);
+        let mut u = self.solve_u(i, v);
+        let (mut x, mut y) = (v, 0.0);
+        for _ in 0..100 {
+            let (px, py) = (&self.cx[i], &self.cy[i]);
+            x = horner(u, px);
+            y = horner(u, py);
+            let g = a * y + b * x - target;
+            if g.abs() <= tol {
+                break;
+            }
+            if g > 0.0 {
+                hi = hi.min(x);
+            } else {
+                lo = lo.max(x);
+            }
+            let (dx, dy) = (horner_du(u, px), horner_du(u, py));
+            let next = u - g / (a * dy + b * dx);
+            if next >= 0.0 && next <= 1.0 {
+                // x(next) stays inside the bracket or the next pass bisects.
+                if next == u {
+                    break;
+                }
+                u = next;
+                let xn = horner(u, px);
+                if xn > lo && xn < hi {
+                    continue;
+                }
+            }
+            // Newton leaves the segment or the bracket: step in v, bisecting if need be.
+            let mut vn = x - g / (a * dy / dx + b);
+            if !(vn > lo && vn < hi) || vn == x {
+                vn = 0.5 * (lo + hi);
+            }
+            if vn == x {
+                break;
+            }
+            i = self.index(vn);
+            u = self.solve_u(i, vn);
+        }
+        (x, y)
     }
 
     /// y(x) [-].
@@ -226,7 +386,7 @@ impl SmoothSegmented {
         }
         let i = self.index(x);
         let u = self.solve_u(i, x);
-        bez(u, &self.py[i])
+        horner(u, &self.cy[i])
     }
 
     /// (y, dy/dx) at x.
@@ -244,8 +404,8 @@ impl SmoothSegmented {
         let i = self.index(x);
         let u = self.solve_u(i, x);
         (
-            bez(u, &self.py[i]),
-            bez_du(u, &self.py[i]) / bez_du(u, &self.px[i]),
+            horner(u, &self.cy[i]),
+            horner_du(u, &self.cy[i]) / horner_du(u, &self.cx[i]),
         )
     }
 }
@@ -642,6 +802,79 @@ mod tests {
         let k = 1.375 / 0.049;
         assert!((ft.value(1.049) - 1.0).abs() < 1e-12, "{}", ft.value(1.049));
         assert!((ft.value(1.06) - (1.0 + k * 0.011)).abs() < 1e-9);
+    }
+
+    fn all_default_curves() -> [SmoothSegmented; 4] {
+        [
+            ActiveForceLength::default().curve().unwrap(),
+            ForceVelocity::default().curve().unwrap(),
+            FiberForceLength::opensim_default().curve().unwrap(),
+            TendonForceLength::opensim_default().curve().unwrap(),
+        ]
+    }
+
+    /// The power basis is OpenSim's Bernstein form to rounding, and the table's u(x) guess
+    /// is close enough for Newton to finish in about one step.
+    #[test]
+    fn power_basis_and_u_guess_match_the_bezier_form() {
+        for (n, c) in all_default_curves().iter().enumerate() {
+            for i in 0..c.n {
+                let mut worst = 0.0f64;
+                let scale = c.px[i]
+                    .iter()
+                    .chain(&c.py[i])
+                    .fold(1.0f64, |m, v| m.max(v.abs()));
+                for k in 0..=200 {
+                    let u = k as f64 / 200.0;
+                    for (p, q) in [(&c.px[i], &c.cx[i]), (&c.py[i], &c.cy[i])] {
+                        assert!((horner(u, q) - bez(u, p)).abs() <= 1e-14 * scale);
+                        assert!((horner_du(u, q) - bez_du(u, p)).abs() <= 1e-13 * scale);
+                    }
+                    let x = bez(u, &c.px[i]);
+                    worst = worst.max((c.table_u(i, x) - u).abs());
+                    let v = c.solve_u(i, x);
+                    assert!((horner(v, &c.cx[i]) - x).abs() <= UTOL);
+                }
+                // Measured 3e-7 … 1.5e-4 for these curves.
+                assert!(
+                    worst < 1e-3,
+                    "curve {n} segment {i}: u guess off by {worst:e}"
+                );
+            }
+        }
+    }
+
+    /// `solve_damped` finds the root of a·f_V(v) + b·v = target from any guess, inside and
+    /// outside the curve's domain (against bisection on `value`).
+    #[test]
+    fn damped_solve_finds_the_root() {
+        let fv = ForceVelocity::default().curve().unwrap();
+        for &a in &[0.001, 0.05, 0.3, 1.0] {
+            for &b in &[0.01, 0.1] {
+                for k in 0..=60 {
+                    let target = -0.2 + 1.8 * k as f64 / 60.0;
+                    let g = |v: f64| a * fv.value(v) + b * v - target;
+                    let (mut lo, mut hi) = (-1e4f64, 1e4f64);
+                    for _ in 0..200 {
+                        let m = 0.5 * (lo + hi);
+                        if g(m) > 0.0 {
+                            hi = m
+                        } else {
+                            lo = m
+                        }
+                    }
+                    for &guess in &[0.0, -0.9, 0.7, 5.0, f64::NAN] {
+                        let (v, y) = fv.solve_damped(a, b, target, 1e-13, guess);
+                        assert!(
+                            (v - lo).abs() < 1e-9,
+                            "a {a} b {b} target {target}: {v} vs {lo}"
+                        );
+                        assert!((y - fv.value(v)).abs() < 1e-12);
+                        assert!((a * y + b * v - target).abs() <= 1e-12);
+                    }
+                }
+            }
+        }
     }
 
     #[test]

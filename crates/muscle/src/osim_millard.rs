@@ -39,8 +39,10 @@ fn statics(c: &Consts, k: &MillardCurves, l_m: f64, l_mtu: f64) -> (Fiber, f64, 
     (fiber, fl, fpe, fse)
 }
 
-/// Newton's method on the damped equilibrium, from v = 0 (the residual is strictly
-/// increasing: f_V′ ≥ 0, β > 0).
+/// The damped equilibrium a f_L f_V(v) + β v = f_SE/cos φ − f_PE for v (the residual is
+/// strictly increasing: f_V′ ≥ 0, β > 0), by Newton's method on the force–velocity curve's
+/// Bézier parameter (`SmoothSegmented::solve_damped`) from `v_guess` [v_max l_opt/s] (the
+/// previous evaluation's velocity), to OpenSim's tolerance.
 #[inline]
 pub(crate) fn solve(
     c: &Consts,
@@ -49,27 +51,18 @@ pub(crate) fn solve(
     a: f64,
     l_m: f64,
     l_mtu: f64,
+    v_guess: f64,
 ) -> Solution {
     let (fiber, fl, fpe, fse) = statics(c, k, l_m, l_mtu);
     let target = fse * fiber.inv_cos_alpha() - fpe;
     let afl = a * fl;
-    let mut v = 0.0;
-    for _ in 0..50 {
-        let (fv, dfv) = k.force_velocity.value_and_slope(v);
-        let err = afl * fv + beta * v - target;
-        if err.abs() <= 1e-13 {
-            break;
-        }
-        let next = v - err / (afl * dfv + beta);
-        if !next.is_finite() {
-            break;
-        }
-        v = next;
-    }
+    let (mut v, mut fv) = k
+        .force_velocity
+        .solve_damped(afl, beta, target, 1e-13, v_guess);
     if fiber.at_floor && v < 0.0 {
         v = 0.0;
+        fv = k.force_velocity.value(0.0);
     }
-    let fv = k.force_velocity.value(v);
     Solution {
         fiber,
         f_t: fse,
