@@ -380,6 +380,18 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         ),
     };
     let r = sim::bench::run(&scenario, par.as_deref(), a.duration, a.repeat)?;
+    // The OpenSim mode (issue 30): SCONE's OpenSim example with its published gait.
+    let osim_scenario = bundled("opensim/Gait2D - H0918 - OpenSim4.scone");
+    let osim = sim::bench::opensim(
+        &osim_scenario,
+        Some(&bundled("opensim/init/H0918GaitRS2Osim4.par")),
+        a.duration,
+        a.repeat,
+    )?;
+    let osim_name = osim_scenario
+        .file_stem()
+        .map(|s| s.to_string_lossy().to_string())
+        .unwrap_or_default();
     let tp = match a.throughput_generations {
         0 => None,
         g => Some(sim::bench::optimization_throughput(
@@ -429,6 +441,29 @@ pub fn bench(a: BenchArgs) -> Result<()> {
                         "outputs_per_control_step": r.stages.outputs_us,
                         "sum_per_step": r.stages.per_step_us(r.substeps),
                     },
+                },
+                {
+                    "name": "plant/osim_constant_excitation",
+                    "us_per_simulated_ms": osim.us_per_simulated_ms,
+                    "cpu_us_per_simulated_ms": osim.cpu_us_per_simulated_ms,
+                    "integrator": "semi_explicit_euler2",
+                    "realtime_factor": osim.realtime_factor,
+                    "simulated_s": osim.simulated_s,
+                    "non_finite": osim.non_finite,
+                    "accepted_steps": osim.accepted_steps,
+                    "rejected_steps": osim.rejected_steps,
+                    "evaluations": osim.evaluations,
+                },
+                {
+                    "name": format!("objective/{osim_name}"),
+                    "us_per_step": osim.objective.us_per_step,
+                    "cpu_us_per_step": osim.objective.cpu_us_per_step,
+                    "integrator": "semi_explicit_euler2",
+                    "us_per_control_step": osim.objective.us_per_control_step,
+                    "realtime_factor": osim.objective.realtime_factor,
+                    "simulated_s": osim.objective.simulated_s,
+                    "fell": osim.objective.fell,
+                    "fitness": osim.objective.fitness,
                 },
                 {
                     "name": format!("objective/{}", r.name),
@@ -483,6 +518,27 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         o.realtime_factor,
         o.simulated_s,
         if o.fell { ", fell" } else { "" }
+    );
+    println!(
+        "plant/osim_constant_excitation: {:.2} µs per simulated ms ({:.2} on-CPU), {:.1}× real time ({:.2} s simulated{}, semi_explicit_euler2: {} steps, {} rejected, {} evaluations)",
+        osim.us_per_simulated_ms,
+        osim.cpu_us_per_simulated_ms,
+        osim.realtime_factor,
+        osim.simulated_s,
+        if osim.non_finite { ", non-finite" } else { "" },
+        osim.accepted_steps,
+        osim.rejected_steps,
+        osim.evaluations
+    );
+    let oo = &osim.objective;
+    println!(
+        "objective/{osim_name}: {:.2} µs per simulated ms ({:.2} on-CPU; {:.1} µs/control step), {:.1}× real time ({:.2} s simulated{})",
+        oo.us_per_step,
+        oo.cpu_us_per_step,
+        oo.us_per_control_step,
+        oo.realtime_factor,
+        oo.simulated_s,
+        if oo.fell { ", fell" } else { "" }
     );
     for c in &r.cma_update {
         println!(

@@ -7,6 +7,8 @@
 //! - `optim/update`: ask + tell cost of a CMA generation ([`optim::bench::update_cost`]) at
 //!   the scenario's size and at the study's largest (TLU, n = 105), λ = 10.
 //! - `optim/ellipsoid10`: evaluations per second of a whole 10-D ellipsoid run.
+//! - `plant/osim_constant_excitation` and `objective/<OpenSim scenario>` ([`opensim`], issue
+//!   30): the same two for a `ModelOpenSim4` scenario (`.osim` model, SemiExplicitEuler2).
 //! - `optim/throughput` ([`optimization_throughput`], issue 15): evaluations per second of
 //!   the scenario's own optimization (its `init`, seed and λ), the same generations on 1 and
 //!   on 2 threads, with the parallel efficiency and where it goes: the serial CMA-ES
@@ -151,6 +153,91 @@ pub fn run(
         objective,
         cma_update,
         ellipsoid,
+    })
+}
+
+/// [`opensim`]'s figures: the plant alone under constant excitation, and the control loop.
+#[derive(Clone, Debug, serde::Serialize)]
+pub struct OpenSimBench {
+    /// Wall time per simulated ms of the plant benchmark [µs].
+    pub us_per_simulated_ms: f64,
+    /// As `us_per_simulated_ms`, on-CPU time of the thread [µs].
+    pub cpu_us_per_simulated_ms: f64,
+    /// Simulated / wall time of the plant benchmark [-].
+    pub realtime_factor: f64,
+    /// Simulated time of the plant benchmark [s] (less than asked when non-finite).
+    pub simulated_s: f64,
+    pub non_finite: bool,
+    /// Integration steps of the plant benchmark: accepted, rejected, dynamics evaluations.
+    pub accepted_steps: u64,
+    pub rejected_steps: u64,
+    pub evaluations: u64,
+    /// The control loop at the given point (controller + plant + measures).
+    pub objective: ObjectiveBench,
+}
+
+/// The OpenSim mode's rows (issue 30): `scenario` (a `ModelOpenSim4` scenario) for
+/// `seconds`, the plant from its initial state with every excitation 0.05 (as
+/// `plant/constant_excitation`), then the control loop at `par` (the means without one);
+/// each the fastest of `repeats` runs.
+pub fn opensim(
+    scenario: &Path,
+    par: Option<&Path>,
+    seconds: f64,
+    repeats: usize,
+) -> Result<OpenSimBench> {
+    if !seconds.is_finite() || seconds <= 0.0 {
+        return Err(Refusal::BenchDuration { seconds }.into());
+    }
+    if repeats == 0 {
+        return Err(Refusal::BenchRepeats.into());
+    }
+    let mut scn = Scenario::load(scenario)?;
+    scn.simulation_mut()?.max_duration = seconds;
+    let obj = SimulationObjective::new(scn)?;
+    let (p, wall, cpu) = fastest(repeats, || {
+        Ok(plant::bench::simulate_constant_excitation(
+            &obj.model,
+            &obj.base_state,
+            seconds,
+            0.05,
+            obj.dt,
+        ))
+    })?;
+    let ms = (p.simulated_s * 1e3).max(f64::MIN_POSITIVE);
+    let point = match par {
+        Some(f) => obj.point_from_par(f)?.0,
+        None => obj.means(),
+    };
+    let (ev, owall, ocpu) = fastest(repeats, || obj.evaluate(&point))?;
+    let oms = (ev.summary.duration_s * 1e3).max(f64::MIN_POSITIVE);
+    let ctrl_steps = (ev.summary.duration_s / obj.dt).round().max(1.0);
+    Ok(OpenSimBench {
+        us_per_simulated_ms: wall * 1e6 / ms,
+        cpu_us_per_simulated_ms: cpu * 1e6 / ms,
+        realtime_factor: if wall > 0.0 {
+            p.simulated_s / wall
+        } else {
+            0.0
+        },
+        simulated_s: p.simulated_s,
+        non_finite: p.non_finite,
+        accepted_steps: p.accepted_steps,
+        rejected_steps: p.rejected_steps,
+        evaluations: p.evaluations,
+        objective: ObjectiveBench {
+            us_per_step: owall * 1e6 / oms,
+            cpu_us_per_step: ocpu * 1e6 / oms,
+            us_per_control_step: owall * 1e6 / ctrl_steps,
+            realtime_factor: if owall > 0.0 {
+                ev.summary.duration_s / owall
+            } else {
+                0.0
+            },
+            simulated_s: ev.summary.duration_s,
+            fell: ev.summary.fell,
+            fitness: ev.fitness,
+        },
     })
 }
 
