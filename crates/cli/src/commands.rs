@@ -443,6 +443,17 @@ pub fn bench(a: BenchArgs) -> Result<()> {
                     },
                 },
                 {
+                    "name": format!("objective/{}", r.name),
+                    "us_per_step": o.us_per_step,
+                    "cpu_us_per_step": o.cpu_us_per_step,
+                    "integrator": r.integrator,
+                    "us_per_control_step": o.us_per_control_step,
+                    "realtime_factor": o.realtime_factor,
+                    "simulated_s": o.simulated_s,
+                    "fell": o.fell,
+                    "fitness": o.fitness,
+                },
+                {
                     "name": "plant/osim_constant_excitation",
                     "us_per_simulated_ms": osim.us_per_simulated_ms,
                     "cpu_us_per_simulated_ms": osim.cpu_us_per_simulated_ms,
@@ -464,17 +475,6 @@ pub fn bench(a: BenchArgs) -> Result<()> {
                     "simulated_s": osim.objective.simulated_s,
                     "fell": osim.objective.fell,
                     "fitness": osim.objective.fitness,
-                },
-                {
-                    "name": format!("objective/{}", r.name),
-                    "us_per_step": o.us_per_step,
-                    "cpu_us_per_step": o.cpu_us_per_step,
-                    "integrator": r.integrator,
-                    "us_per_control_step": o.us_per_control_step,
-                    "realtime_factor": o.realtime_factor,
-                    "simulated_s": o.simulated_s,
-                    "fell": o.fell,
-                    "fitness": o.fitness,
                 }
             ],
             "optimizer": r.cma_update.iter().map(|c| json!({
