@@ -592,8 +592,21 @@ fn bench_reports_us_per_step_and_realtime_factor() {
             cpu > 0.0 && cpu <= 1.05 * s["us_per_step"].as_f64().unwrap() + 0.05,
             "{s}"
         );
-        assert_eq!(s["integrator"], "error_control", "{s}");
+        // The OpenSim mode's rows (issue 30) run ModelOpenSim4's default integrator.
+        let osim = s["name"].as_str().unwrap().contains("osim")
+            || s["name"].as_str().unwrap().contains("OpenSim");
+        let integrator = if osim {
+            "semi_explicit_euler2"
+        } else {
+            "error_control"
+        };
+        assert_eq!(s["integrator"], integrator, "{s}");
     }
+    let names: Vec<&str> = sims.iter().map(|s| s["name"].as_str().unwrap()).collect();
+    assert!(
+        names.contains(&"plant/osim_constant_excitation"),
+        "{names:?}"
+    );
     // The plant's integrator steps: each at most one control step (5 ms) long; the error
     // estimate rejects some.
     let p = &sims[0];

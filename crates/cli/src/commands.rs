@@ -455,8 +455,8 @@ pub fn bench(a: BenchArgs) -> Result<()> {
                 },
                 {
                     "name": "plant/osim_constant_excitation",
-                    "us_per_simulated_ms": osim.us_per_simulated_ms,
-                    "cpu_us_per_simulated_ms": osim.cpu_us_per_simulated_ms,
+                    "us_per_step": osim.us_per_simulated_ms,
+                    "cpu_us_per_step": osim.cpu_us_per_simulated_ms,
                     "integrator": "semi_explicit_euler2",
                     "realtime_factor": osim.realtime_factor,
                     "simulated_s": osim.simulated_s,
