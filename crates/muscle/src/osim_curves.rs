@@ -248,7 +248,7 @@ impl SmoothSegmented {
     fn table_u(&self, i: usize, x: f64) -> f64 {
         let p = &self.px[i];
         let span = p[5] - p[0];
-        if !(span > 0.0) {
+        if span.is_nan() || span <= 0.0 {
             return self.linear_u(i, x);
         }
         let n = GUESS_INTERVALS as f64;
@@ -347,7 +347,7 @@ impl SmoothSegmented {
             }
             let (dx, dy) = (horner_du(u, px), horner_du(u, py));
             let next = u - g / (a * dy + b * dx);
-            if next >= 0.0 && next <= 1.0 {
+            if (0.0..=1.0).contains(&next) {
                 // x(next) stays inside the bracket or the next pass bisects.
                 if next == u {
                     break;
