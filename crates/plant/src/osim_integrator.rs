@@ -12,7 +12,7 @@
 //! growth after a step cut short by the report time) and `takeOneStep`'s choice of the step
 //! end (the control step's end when within 0.95…1.001 of a step).
 
-use crate::step::{forward_dynamics, integrate, stage_outputs, StepError};
+use crate::step::{forward_dynamics, integrate, stage_outputs, Rates, StepError};
 use crate::step::{Stall, MAX_STEPS_PER_CONTROL_STEP};
 use crate::{Data, Model, State, VecN};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -102,21 +102,14 @@ pub(crate) fn semi_explicit_euler2_steps(
     // `UpdateControlValues`, then `TimeStepper::stepTo`; OpenSim `Model::getControls` caches
     // them until q or u change), and `AbstractIntegratorRep::stepTo` realizes the derivatives
     // at the step's start only when the state is below Stage::Acceleration: so the first
-    // internal step's ż₀ (ȧ) is that of the previous control step's excitations `held`; its
-    // retries too (ż₀ is the saved `getPreviousZDot`). Later stages and steps see the new ones.
-    let nm = model.num_muscles();
-    let mut held = [0.0; crate::MAX_MUSCLES];
+    // internal step's ż₀ (ȧ) is that of the previous control step's excitations, kept in
+    // `data`; its retries too (ż₀ is the saved `getPreviousZDot`). Later stages and steps see
+    // the new ones.
     match data.cache {
-        Some(c) if c.0 == *state && c.1 == *tau_ext => {
-            held[..nm].copy_from_slice(&data.excitations[..nm]);
-        }
-        _ => {
-            held[..nm].copy_from_slice(&excitations[..nm]);
-            forward_dynamics(model, state, data, excitations, tau_ext, 0.0)?;
-        }
+        Some(c) if c.0 == *state && c.1 == *tau_ext => {}
+        _ => forward_dynamics(model, state, data, excitations, tau_ext, 0.0)?,
     }
     data.cache = None;
-    let mut first = true;
     let mut s0 = *state;
     let mut steps: u64 = 0;
     // `data` holds the evaluation at `s0`.
@@ -137,6 +130,9 @@ pub(crate) fn semi_explicit_euler2_steps(
         let remaining = t_end - s0.t;
         let limited = remaining < 0.95 * h;
         let h_try = if remaining > 1.001 * h { h } else { remaining };
+        // The rates at s0, for a retry after a rejection (Simbody too keeps the step start's
+        // derivatives: one realization per attempt plus one per accepted step).
+        let r0 = Rates::of(data);
         let mut big = s0;
         integrate(&mut big, data, h_try);
         let mut s1 = s0;
@@ -153,18 +149,16 @@ pub(crate) fn semi_explicit_euler2_steps(
         let (next, ok) = adjust_step(h, err, accuracy, limited, max_step);
         h = next;
         let ok = ok && s1.is_finite(model);
-        let (at, u) = if ok {
-            (&s1, excitations)
-        } else if first {
-            (&s0, &held[..nm])
+        if ok {
+            if forward_dynamics(model, &s1, data, excitations, tau_ext, 0.0).is_err() {
+                return Err(StepError::NonFinite { t: s1.t });
+            }
         } else {
-            (&s0, excitations)
-        };
-        if forward_dynamics(model, at, data, u, tau_ext, 0.0).is_err() && ok {
-            return Err(StepError::NonFinite { t: s1.t });
+            // A retry starts from s0's rates: for the first step, those of the previous
+            // control step's excitations (see above), as Simbody's saved `getPreviousZDot`.
+            r0.restore(data);
         }
         if ok {
-            first = false;
             s0 = s1;
             data.accepted_steps += 1;
         } else {
