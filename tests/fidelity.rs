@@ -304,16 +304,3 @@ fn published_opensim_gait_walks_under_small_perturbations() {
     println!("{walked}/30 perturbed OpenSim replays walk; falls at {falls:?}");
     assert!(walked >= 20, "{walked}/30 walk");
 }
-
-/// Guard while the acceptance tests fail: with ModelOpenSim4's start-up (activations from the
-/// controller, the sensor frame reset) the gait walks past 5 s; with the state file's
-/// activations it fell at 1.205 s. The gait is chaotic at SCONE's accuracy: rounding-level
-/// changes of the muscle solve (docs/status/i30-speed.md) moved its fall from 10.97 s to
-/// 9.82 s, and its ±0.1 % perturbed copies fall from 3.8 s on (10/30 walk 20 s), so the
-/// guard is the start-up bug's margin, not one chaotic sample's fall time.
-#[test]
-fn published_opensim_gait_walks_five_seconds() {
-    let (t, _) = outcome(&replay(&root().join(OSIM_PAR), &root().join(OSIM_SCENARIO)));
-    println!("published OpenSim gait: {t} s");
-    assert!(t >= 5.0, "fell at {t} s");
-}

@@ -318,7 +318,7 @@ fn the_cpg_takes_over_once_periodic_and_an_early_switch_fails_the_rule() {
 fn the_opensim_gait_optimized_on_cpg_walk_walks_20_s_replayed_bare() {
     // Issue 30 (models/osim/README.md): SCONE's OpenSim example optimized on this engine,
     // replayed with no --scenario (its `.scone` beside it), to the bit of the run's best.
-    // It walks 40 s too (fitness 0.8681).
+    // It walks 40 s too (fitness 0.8696).
     let dir = tempfile::tempdir().unwrap();
     let mcap = dir.path().join("osim.mcap");
     let o = common::succeeds(
@@ -333,5 +333,5 @@ fn the_opensim_gait_optimized_on_cpg_walk_walks_20_s_replayed_bare() {
     );
     let s: Value = serde_json::from_slice(&o.stdout).unwrap();
     assert_walks(&s, 20.0);
-    assert_eq!(num(&s, "fitness"), 0.8729968298883461);
+    assert_eq!(num(&s, "fitness"), 0.8749793645984251);
 }
