@@ -8,22 +8,9 @@
 //! `cargo run -p plant --release --example osim_speed -- [REPEATS [ACCURACY]]`
 use plant::*;
 
-/// A `.sto`'s labels and rows (after `endheader`; the first column is time).
-fn read_sto(path: &str) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(path).unwrap_or_else(|e| panic!("{path}: {e}"));
-    let mut lines = text.lines().skip_while(|l| *l != "endheader").skip(1);
-    let labels = lines
-        .next()
-        .unwrap()
-        .split('\t')
-        .map(str::to_string)
-        .collect();
-    let rows = lines
-        .filter(|l| !l.is_empty())
-        .map(|l| l.split('\t').map(|x| x.parse().unwrap()).collect())
-        .collect();
-    (labels, rows)
-}
+#[path = "../tests/common/openloop.rs"]
+mod openloop;
+use openloop::{read_sto, start_state};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -32,20 +19,12 @@ fn main() {
     let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
     let mut m = Model::from_file(format!("{root}/models/opensim/models/H0918v3.osim")).unwrap();
     m.settings.integrator = plant::Integrator::SemiExplicitEuler2 { accuracy };
-    let (labels, rows) = read_sto(&format!(
+    let (labels, rows) = read_sto(std::path::Path::new(&format!(
         "{root}/tests/data/opensim-reference/openloop-input.sto"
-    ));
+    )));
     let col = |name: &str| labels.iter().position(|l| l == name).unwrap();
-    let mut s = State::zeros();
-    for (i, d) in m.dofs.iter().enumerate() {
-        s.q[i] = rows[0][col(&d.name)];
-        s.qd[i] = rows[0][col(&format!("{}_u", d.name))];
-    }
+    let s = start_state(&m, &labels, &rows[0]);
     let names = m.muscle_names();
-    for (i, n) in names.iter().enumerate() {
-        s.muscles[i].activation = rows[0][col(&format!("{n}.activation"))];
-        s.muscles[i].fiber_length = rows[0][col(&format!("{n}.fiber_length"))];
-    }
     let exc: Vec<Vec<f64>> = rows[1..]
         .iter()
         .map(|r| {

@@ -3,6 +3,9 @@
 //! `scripts/opensim-reference.py` (OpenSim's Python API); `references_regenerate_identically`
 //! reruns that script and checks the committed files are exactly what OpenSim writes.
 
+#[path = "common/openloop.rs"]
+mod openloop;
+use openloop::{read_sto, start_state};
 use plant::*;
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -236,23 +239,6 @@ const OPENLOOP_RMS_TOL_DEG: f64 = 0.5;
 /// steps: joint angles within this RMS over 0.5 s [deg] (measured 3e-8).
 const OPENLOOP_TIGHT_RMS_TOL_DEG: f64 = 1e-6;
 
-/// A `.sto`'s labels and rows (after `endheader`; the first column is time).
-fn read_sto(path: &Path) -> (Vec<String>, Vec<Vec<f64>>) {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines().skip_while(|l| *l != "endheader").skip(1);
-    let labels: Vec<String> = lines
-        .next()
-        .unwrap()
-        .split('\t')
-        .map(str::to_string)
-        .collect();
-    let rows = lines
-        .filter(|l| !l.is_empty())
-        .map(|l| l.split('\t').map(f).collect())
-        .collect();
-    (labels, rows)
-}
-
 /// cpg-walk from `openloop-input.sto`'s t = 0 state with its excitations (row k + 1 holds
 /// the excitation of step k) against OpenSim's run of it (`reference`, a CSV of this
 /// folder), with `integrator`: per rotational DOF, the RMS over the rows of
@@ -263,16 +249,8 @@ fn openloop_errors(integrator: Integrator, reference: &str) -> (Vec<(String, f64
     m.settings.integrator = integrator;
     let (labels, input) = read_sto(&refdir().join("openloop-input.sto"));
     let col = |name: &str| labels.iter().position(|l| l == name).unwrap();
-    let mut s = State::zeros();
-    for (i, d) in m.dofs.iter().enumerate() {
-        s.q[i] = input[0][col(&d.name)];
-        s.qd[i] = input[0][col(&format!("{}_u", d.name))];
-    }
+    let mut s = start_state(&m, &labels, &input[0]);
     let names = m.muscle_names();
-    for (i, n) in names.iter().enumerate() {
-        s.muscles[i].activation = input[0][col(&format!("{n}.activation"))];
-        s.muscles[i].fiber_length = input[0][col(&format!("{n}.fiber_length"))];
-    }
     let exc: Vec<usize> = names
         .iter()
         .map(|n| col(&format!("{n}.excitation")))

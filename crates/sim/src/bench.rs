@@ -61,6 +61,20 @@ pub struct BenchReport {
     pub ellipsoid: optim::bench::Throughput,
 }
 
+/// `scenario`'s objective cut to `seconds` of simulated time, once the benchmark's
+/// settings are checked (both benchmark sets start here).
+fn objective_for(scenario: &Path, seconds: f64, repeats: usize) -> Result<SimulationObjective> {
+    if !seconds.is_finite() || seconds <= 0.0 {
+        return Err(Refusal::BenchDuration { seconds }.into());
+    }
+    if repeats == 0 {
+        return Err(Refusal::BenchRepeats.into());
+    }
+    let mut scn = Scenario::load(scenario)?;
+    scn.simulation_mut()?.max_duration = seconds;
+    SimulationObjective::new(scn)
+}
+
 /// Runs the benchmarks for `seconds` of simulated time on `scenario`, at the point of
 /// `par` (the parameter means without one). The plant and control-loop benchmarks run
 /// `repeats` times and keep their fastest run (wall and on-CPU time each their own minimum):
@@ -72,15 +86,7 @@ pub fn run(
     seconds: f64,
     repeats: usize,
 ) -> Result<BenchReport> {
-    if !seconds.is_finite() || seconds <= 0.0 {
-        return Err(Refusal::BenchDuration { seconds }.into());
-    }
-    if repeats == 0 {
-        return Err(Refusal::BenchRepeats.into());
-    }
-    let mut scn = Scenario::load(scenario)?;
-    scn.simulation_mut()?.max_duration = seconds;
-    let obj = SimulationObjective::new(scn)?;
+    let obj = objective_for(scenario, seconds, repeats)?;
     let model = &obj.model;
 
     // Plant alone, constant excitation, from the scenario's initial state.
@@ -186,15 +192,7 @@ pub fn opensim(
     seconds: f64,
     repeats: usize,
 ) -> Result<OpenSimBench> {
-    if !seconds.is_finite() || seconds <= 0.0 {
-        return Err(Refusal::BenchDuration { seconds }.into());
-    }
-    if repeats == 0 {
-        return Err(Refusal::BenchRepeats.into());
-    }
-    let mut scn = Scenario::load(scenario)?;
-    scn.simulation_mut()?.max_duration = seconds;
-    let obj = SimulationObjective::new(scn)?;
+    let obj = objective_for(scenario, seconds, repeats)?;
     let (p, wall, cpu) = fastest(repeats, || {
         Ok(plant::bench::simulate_constant_excitation(
             &obj.model,
