@@ -288,6 +288,9 @@ const OSIM_SCENARIO: &str = "models/opensim/Gait2D - H0918 - OpenSim4.scone";
 /// Walks 20 s since the start-up keeps the t = 0 sensor frame of the first equilibrium and the
 /// first stage of each step sees the previous step's excitation, as SCONE's ModelOpenSim4
 /// (docs/status/i30-fall.md; it fell at 10.97 s without these, at 1.205 s before i30-osim2).
+/// The gait is chaotic at SCONE's accuracy (only 7 of 30 ±0.1 % copies walk): i30-speed's
+/// rounding-level change of the Millard solve alone moved its fall from 10.97 s to 9.82 s, so a
+/// change of the `.osim` bits can make this fail without a physics error; measure the copies.
 #[test]
 fn published_opensim_gait_walks_its_full_duration_unchanged() {
     let v = replay(&root().join(OSIM_PAR), &root().join(OSIM_SCENARIO));
@@ -297,7 +300,7 @@ fn published_opensim_gait_walks_its_full_duration_unchanged() {
 }
 
 #[test]
-#[ignore = "issue 30: 7 of 30 perturbed OpenSim replays walk 20 s, falls 4.1-12.5 s (docs/status/i30-fall.md)"]
+#[ignore = "issue 30: 7 of 30 perturbed OpenSim replays walk 20 s, falls 3.7-14.7 s (docs/status/i30-fall.md)"]
 fn published_opensim_gait_walks_under_small_perturbations() {
     let dir = tempfile::tempdir().unwrap();
     let (walked, falls) = perturbed_walks(dir.path(), OSIM_PAR, &root().join(OSIM_SCENARIO));
