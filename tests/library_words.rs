@@ -35,11 +35,9 @@ const ALLOWED: [(&str, &str, &str); 6] = [
     ),
 ];
 
-/// Not done yet (render's animation options and a study preset's description; issue 29's
-/// study part did not reach them): listed so that the test fails once they are gone and
-/// this list is stale.
-const NOT_YET: [(&str, &str); 4] = [
-    ("study/src/spec.rs", "--executor"),
+/// Not done yet (render's animation options; issue 29's study part did not reach them):
+/// listed so that the test fails once they are gone and this list is stale.
+const NOT_YET: [(&str, &str); 3] = [
     ("render/src/anim.rs", "--fps"),
     ("render/src/anim.rs", "--from"),
     ("render/src/anim.rs", "--to"),

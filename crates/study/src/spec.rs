@@ -284,7 +284,7 @@ pub const PRESETS: &[Preset] = &[
     },
     Preset {
         name: "cluster",
-        about: "for `--executor slurm`: λ 20 in the full stage and the steps; windows full \
+        about: "for a cluster run (the SLURM executor): λ 20 in the full stage and the steps; windows full \
                 300, steps 100; caps full 1500, steps 300/400/500",
         settings: &[
             budget(&["full", "step1", "step2", "step3"], "lambda", "20"),
