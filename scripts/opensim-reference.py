@@ -34,6 +34,8 @@ import sys
 
 import opensim as osim
 
+from opensim_common import OpenLoop, read_sto, set_state
+
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
 MODEL = os.path.join(ROOT, "models", "opensim", "models", "H0918v3.osim")
@@ -146,30 +148,6 @@ CONTROL_STEP = 0.005  # the scenario's fixed_control_step_size
 DURATION = float(sys.argv[3]) if len(sys.argv) > 3 else 0.5
 
 
-def read_sto(path):
-    """(labels, rows) of a .sto (tab separated, after `endheader`)."""
-    with open(path) as f:
-        lines = f.read().splitlines()
-    i = lines.index("endheader")
-    labels = lines[i + 1].split("\t")
-    rows = [[float(x) for x in l.split("\t")] for l in lines[i + 2:] if l]
-    return labels, rows
-
-
-def set_state(model, state, labels, row):
-    """cpg-walk's state row into OpenSim: coordinates, speeds, activations, fibre lengths."""
-    col = {l: i for i, l in enumerate(labels)}
-    coords = model.getCoordinateSet()
-    for i in range(coords.getSize()):
-        c = coords.get(i)
-        c.setValue(state, row[col[c.getName()]], False)
-        c.setSpeedValue(state, row[col[c.getName() + "_u"]])
-    for i in range(model.getMuscles().getSize()):
-        mus = osim.Millard2012EquilibriumMuscle.safeDownCast(model.getMuscles().get(i))
-        mus.setActivation(state, row[col[mus.getName() + ".activation"]])
-        mus.setFiberLength(state, row[col[mus.getName() + ".fiber_length"]])
-
-
 def total_contact_force(model, state):
     """SCONE's Model::GetTotalContactForce: the sum over legs of |leg contact force| [N]; a
     leg's force is its HuntCrossleyForce's record on the ground (the reaction, same norm)."""
@@ -253,31 +231,16 @@ def init_layer(model, labels, row0):
 
 def openloop(labels, rows, accuracy, out_name):
     """OpenSim from cpg-walk's t = 0 state with its excitations, zero-order hold per step,
-    SemiExplicitEuler2 at `accuracy`, into OUT/out_name."""
-    model = osim.Model(MODEL)
-    col = {l: i for i, l in enumerate(labels)}
+    SemiExplicitEuler2 at `accuracy`, into OUT/out_name; the controls set between steps as
+    SCONE sets them (opensim_common.OpenLoop)."""
     times = [r[0] for r in rows]
     steps = int(round(DURATION / CONTROL_STEP))
     assert len(rows) > steps and abs(times[steps] - DURATION) < 1e-9, "input too short"
-    ctrl = osim.PrescribedController()
-    ctrl.setName("openloop")
-    muscles = [model.getMuscles().get(i).getName() for i in range(model.getMuscles().getSize())]
-    for name in muscles:
-        # Row k+1 holds the excitation of step k (t_k, t_k+1]; row 0 that of step 0.
-        ctrl.addActuator(model.getMuscles().get(name))
-        ctrl.prescribeControlForActuator(name, osim.Constant(rows[1][col[name + ".excitation"]]))
-    model.addController(ctrl)
-    state = model.initSystem()
-    set_state(model, state, labels, rows[0])
+    run = OpenLoop(MODEL, labels, rows)
+    model, state = run.model, run.state
     coords = model.getCoordinateSet()
     names = [coords.get(i).getName() for i in range(coords.getSize())]
-    manager = osim.Manager(model)
-    manager.setIntegratorMethod(osim.Manager.IntegratorMethod_SemiExplicitEuler2)
-    manager.setIntegratorAccuracy(accuracy)
-    manager.setIntegratorMaximumStepSize(CONTROL_STEP)
-    manager.setWriteToStorage(False)
-    manager.setPerformAnalyses(False)
-    manager.initialize(state)
+    manager = run.manager(state, accuracy, CONTROL_STEP)
     out = []
 
     def record(s, t):
@@ -285,16 +248,9 @@ def openloop(labels, rows, accuracy, out_name):
         out.append(",".join([g(t)] + [g(coords.get(i).getValue(s)) for i in range(len(names))]
                             + [g(coords.get(i).getSpeedValue(s)) for i in range(len(names))]))
 
-    # As SCONE's ModelOpenSim4::AdvanceSimulationTo: set the step's controls (changing them
-    # invalidates nothing), TimeStepper::stepTo the step's end, realize Acceleration. So the
-    # first stage of each step reads the derivatives realized with the previous step's
-    # controls (AbstractIntegratorRep::stepTo realizes them only below Stage::Acceleration).
-    ctrl = osim.PrescribedController.safeDownCast(model.getControllerSet().get("openloop"))
-    fns = [osim.Constant.safeDownCast(ctrl.upd_ControlFunctions().get(i)) for i in range(len(muscles))]
     record(state, 0.0)
     for k in range(1, steps + 1):
-        for i, name in enumerate(muscles):
-            fns[i].setValue(rows[k][col[name + ".excitation"]])
+        run.set_controls(k)
         s = manager.integrate(times[k])
         model.realizeAcceleration(s)
         record(s, times[k])

@@ -3,8 +3,9 @@
 
 H0918v3.osim open loop from the t = 0 state of tests/data/opensim-reference/openloop-input.sto
 (cpg-walk's replay of SCONE's H0918GaitRS2Osim4.par: coordinates, speeds, activations, fibre
-lengths) with that replay's excitations held over each 5 ms control step, as
-scripts/opensim-reference.py's `openloop` (the committed conformance run): SemiExplicitEuler2,
+lengths) with that replay's excitations held over each 5 ms control step and set between
+steps as SCONE sets them, as scripts/opensim-reference.py's `openloop` (the committed
+conformance run; both drive it through opensim_common.OpenLoop): SemiExplicitEuler2,
 accuracy 0.001, max step = the control step (SCONE ModelOpenSim4's defaults), one
 Manager.integrate per control step (SCONE steps its TimeStepper to each control step).
 The run is repeated REPEATS times (a fresh Manager each): the fastest run's figures, and the
@@ -22,6 +23,8 @@ import sys
 import time
 
 import opensim as osim
+
+from opensim_common import OpenLoop, read_sto
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 ROOT = os.path.dirname(HERE)
@@ -51,56 +54,24 @@ def counts(manager):
     return STEPS_TAKEN(p), STEPS_ATTEMPTED(p), REALIZATIONS(p)
 
 
-def read_sto(path):
-    with open(path) as f:
-        lines = f.read().splitlines()
-    i = lines.index("endheader")
-    labels = lines[i + 1].split("\t")
-    rows = [[float(x) for x in l.split("\t")] for l in lines[i + 2:] if l]
-    return labels, rows
-
-
 osim.Logger.removeFileSink()
 osim.Logger.setLevelString("error")
 labels, rows = read_sto(INPUT)
-col = {l: i for i, l in enumerate(labels)}
 steps = len(rows) - 1
 times = [r[0] for r in rows]
-model = osim.Model(MODEL)
-ctrl = osim.PrescribedController()
-muscles = [model.getMuscles().get(i).getName() for i in range(model.getMuscles().getSize())]
-for name in muscles:
-    # as opensim-reference.py: row k+1 holds step k's excitation, breakpoints 1 ns early
-    fn = osim.PiecewiseConstantFunction()
-    for k in range(steps):
-        fn.addPoint(times[k] - (1e-9 if k > 0 else 0.0), rows[k + 1][col[name + ".excitation"]])
-    ctrl.addActuator(model.getMuscles().get(name))
-    ctrl.prescribeControlForActuator(name, fn)
-model.addController(ctrl)
-state = model.initSystem()
+run = OpenLoop(MODEL, labels, rows)
+model, state = run.model, run.state
 coords = model.getCoordinateSet()
-for i in range(coords.getSize()):
-    c = coords.get(i)
-    c.setValue(state, rows[0][col[c.getName()]], False)
-    c.setSpeedValue(state, rows[0][col[c.getName() + "_u"]])
-for name in muscles:
-    mus = osim.Millard2012EquilibriumMuscle.safeDownCast(model.getMuscles().get(name))
-    mus.setActivation(state, rows[0][col[name + ".activation"]])
-    mus.setFiberLength(state, rows[0][col[name + ".fiber_length"]])
 
 best, cpu = None, float("inf")
 for _ in range(max(repeats, 1)):
-    manager = osim.Manager(model)
-    manager.setIntegratorMethod(osim.Manager.IntegratorMethod_SemiExplicitEuler2)
-    manager.setIntegratorAccuracy(accuracy)
-    manager.setIntegratorMaximumStepSize(CONTROL_STEP)
-    manager.setWriteToStorage(False)
-    manager.setPerformAnalyses(False)
-    manager.initialize(osim.State(state))
+    run.set_controls(1)  # each run starts as the first: row 1's controls at the t = 0 state
+    manager = run.manager(osim.State(state), accuracy, CONTROL_STEP)
     taken = attempted = realized = 0
     last = (0, 0, 0)
     t0, c0 = time.perf_counter(), time.thread_time()
     for k in range(1, steps + 1):
+        run.set_controls(k)
         manager.integrate(times[k])
         c = counts(manager)
         # a Manager re-initialising its integrator per call would restart its counters

@@ -12,10 +12,9 @@
 //! growth after a step cut short by the report time) and `takeOneStep`'s choice of the step
 //! end (the control step's end when within 0.95…1.001 of a step).
 
-use crate::step::{forward_dynamics, integrate, stage_outputs, Rates, StepError};
-use crate::step::{Stall, MAX_STEPS_PER_CONTROL_STEP};
+use crate::step::{forward_dynamics, integrate, next_attempt, stage_outputs, Rates, StepError};
 use crate::{Data, Model, State, VecN};
-use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::atomic::AtomicBool;
 
 /// Simbody's `calcRelativeScaling` with unit weights: 1/|y| where |y| > 1, else 1.
 #[inline(always)]
@@ -114,19 +113,7 @@ pub(crate) fn semi_explicit_euler2_steps(
     let mut steps: u64 = 0;
     // `data` holds the evaluation at `s0`.
     while t_end - s0.t > 1e-12 * dt_control.max(1.0) {
-        if steps >= MAX_STEPS_PER_CONTROL_STEP {
-            return Err(StepError::Stalled {
-                t: s0.t,
-                reason: Stall::TooManySteps {
-                    steps,
-                    dt: dt_control,
-                },
-            });
-        }
-        if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
-            return Err(StepError::Cancelled { t: s0.t });
-        }
-        steps += 1;
+        next_attempt(&mut steps, s0.t, dt_control, cancel)?;
         let remaining = t_end - s0.t;
         let limited = remaining < 0.95 * h;
         let h_try = if remaining > 1.001 * h { h } else { remaining };

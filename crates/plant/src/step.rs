@@ -859,6 +859,32 @@ fn integrate_control_step(
     }
 }
 
+/// The bounds of an error-controlled control step, checked before each attempt at time
+/// `t` [s]: at most [`MAX_STEPS_PER_CONTROL_STEP`] attempts (accepted and rejected), and a
+/// cancellation stops it; counts the attempt.
+#[inline(always)]
+pub(crate) fn next_attempt(
+    steps: &mut u64,
+    t: f64,
+    dt_control: f64,
+    cancel: Option<&AtomicBool>,
+) -> Result<(), StepError> {
+    if *steps >= MAX_STEPS_PER_CONTROL_STEP {
+        return Err(StepError::Stalled {
+            t,
+            reason: Stall::TooManySteps {
+                steps: *steps,
+                dt: dt_control,
+            },
+        });
+    }
+    if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
+        return Err(StepError::Cancelled { t });
+    }
+    *steps += 1;
+    Ok(())
+}
+
 /// Fixed substeps of about `settings.substep` over one control step.
 #[inline(always)]
 fn fixed_steps(
@@ -1071,19 +1097,9 @@ fn variable_steps(
         if t_end - s0.t <= eps {
             break Ok(());
         }
-        if steps >= MAX_STEPS_PER_CONTROL_STEP {
-            break Err(StepError::Stalled {
-                t: s0.t,
-                reason: Stall::TooManySteps {
-                    steps,
-                    dt: dt_control,
-                },
-            });
+        if let Err(e) = next_attempt(&mut steps, s0.t, dt_control, cancel) {
+            break Err(e);
         }
-        if cancel.is_some_and(|c| c.load(Ordering::Relaxed)) {
-            break Err(StepError::Cancelled { t: s0.t });
-        }
-        steps += 1;
         let remaining = t_end - s0.t;
         // Do not leave a sliver shorter than the minimum step after this one.
         let h_try = if remaining <= h || remaining - h < ctl.min_step {

@@ -131,7 +131,8 @@ pub trait MeasureType: Debug + Send + Sync + SpecBase {
 }
 
 /// A measure type resolved against the model when parsed, which is its own fresh state
-/// (`DofMeasure`, `ReactionForceMeasure`, `StepMeasure`): its [`MeasureType`] is a copy.
+/// (`DofMeasure`, `ReactionForceMeasure`, `StepMeasure`, `SwitchMeasure`): its [`MeasureType`]
+/// is a copy.
 pub trait Resolved: Running + Clone + Sync + 'static {
     /// As [`MeasureType::name_has_side`].
     fn name_has_side(&self) -> bool {

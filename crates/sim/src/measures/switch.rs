@@ -11,7 +11,7 @@
 //! flat landscape (9 of 10 full runs' bests fell). A fixed penalty keeps the walking
 //! gradient and ranks a converged walker above an unconverged one.
 
-use super::measure::{EndInfo, MeasureModel, MeasureType, ParseCtx, Running};
+use super::measure::{EndInfo, MeasureType, ParseCtx, Resolved, Running};
 use crate::view::StepView;
 use serde::Deserialize;
 use zml::Node;
@@ -49,16 +49,7 @@ pub(super) fn spec(
 #[derive(Clone, Debug)]
 struct Switch;
 
-impl MeasureType for Switch {
-    fn instantiate(
-        &self,
-        _: &MeasureModel,
-        _: &StepView,
-        _: Option<&neuro::CpgController>,
-    ) -> zml::Result<Box<dyn Running>> {
-        Ok(Box::new(Switch))
-    }
-}
+impl Resolved for Switch {}
 
 impl Running for Switch {
     fn update(&mut self, _: &StepView) -> bool {
