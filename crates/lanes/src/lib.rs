@@ -211,6 +211,14 @@ impl<S: Simd> BitOr for M<S> {
     }
 }
 
+impl<S: Simd> M<S> {
+    /// Whether any lane is true.
+    #[inline(always)]
+    pub fn any(self) -> bool {
+        self.s.first_true_m64s(self.m) < S::F64_LANES
+    }
+}
+
 impl<S: Simd> Not for M<S> {
     type Output = M<S>;
     #[inline(always)]

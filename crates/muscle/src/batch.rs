@@ -340,9 +340,22 @@ impl MuscleBatch {
                     out,
                 })
             }
-            MuscleModel::M2012Fast { .. }
-            | MuscleModel::GH2010
-            | MuscleModel::OpenSimMillard { .. } => {
+            MuscleModel::OpenSimMillard { beta } => {
+                // The pennation in lanes on demand, as m2012fast's.
+                out.pennation = None;
+                crate::osim_millard::eval_all(
+                    self.arch,
+                    params,
+                    &self.cfg,
+                    beta,
+                    |i| (inp.state(i), inp.excitation[i], inp.l_mtu[i]),
+                    |i, o, fiber| {
+                        out.set(i, o);
+                        (out.height[i], out.along[i]) = (fiber.height, fiber.along);
+                    },
+                );
+            }
+            MuscleModel::M2012Fast { .. } | MuscleModel::GH2010 => {
                 out.pennation.get_or_insert_with(|| vec![0.0; np]);
                 for (i, p) in params.iter().enumerate() {
                     let o = p.eval(
@@ -627,6 +640,25 @@ mod tests {
             if k % 5 == 4 {
                 p.tendon_strain_at_fmax = 0.04;
             }
+            if k % 3 == 1 {
+                // Own OpenSim curves (the others take OpenSim's defaults).
+                use crate::osim_curves::*;
+                let fv = ForceVelocity {
+                    concentric_curviness: 0.5,
+                    max_eccentric_velocity_force_multiplier: 1.8,
+                    ..ForceVelocity::default()
+                };
+                let fl = ActiveForceLength {
+                    max_norm_active_fiber_length: 1.7,
+                    ..ActiveForceLength::default()
+                };
+                p.opensim_curves = Some(Box::new(MillardCurves {
+                    active_force_length: fl.curve().unwrap(),
+                    force_velocity: fv.curve().unwrap(),
+                    fiber_force_length: FiberForceLength::opensim_default().curve().unwrap(),
+                    tendon_force_length: TendonForceLength::opensim_default().curve().unwrap(),
+                }));
+            }
             v.push(p);
         }
         v
@@ -657,6 +689,14 @@ mod tests {
                 _ => rng.range(0.001, 1.0),
             };
             inp.excitation[i] = rng.range(-0.5, 1.5);
+            // The previous velocity: OpenSim Millard's first guess (inside and outside the
+            // force–velocity curve's domain, and NaN).
+            let v_max = p.max_contraction_velocity * lo;
+            inp.fiber_velocity[i] = match (rng.next() * 20.0) as u32 {
+                0 => f64::NAN,
+                1 => 2.0 * v_max,
+                _ => v_max * rng.range(-1.1, 1.1),
+            };
         }
         inp
     }
@@ -672,6 +712,8 @@ mod tests {
                 MuscleModel::M2012Fast { xi: 1e-3 },
                 MuscleModel::M2012Fast { xi: 1e-8 },
                 MuscleModel::GH2010,
+                MuscleModel::OpenSimMillard { beta: 0.1 },
+                MuscleModel::OpenSimMillard { beta: 1e-3 },
             ] {
                 for (min_excitation, max_excitation) in [(0.01, 1.0), (0.0, 0.8)] {
                     configs.push(MuscleConfig {

@@ -9,7 +9,7 @@ const INV_SIN_MAX_PENNATION: f64 = 1.005_037_815_259_212_3;
 pub(crate) const MAX_FIBER_NORM: f64 = 10.0;
 
 /// Constants of one MTU derived from its parameters, computed once per evaluation.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub(crate) struct Consts {
     /// l_opt \[m\].
     pub l_opt: f64,
@@ -74,7 +74,7 @@ impl Consts {
 }
 
 /// Fiber and tendon geometry at one fiber length.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub(crate) struct Fiber {
     /// Fiber length used for the forces, within the clamps \[m\].
     pub length: f64,

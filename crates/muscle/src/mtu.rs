@@ -1,6 +1,7 @@
 //! One MTU step: clamp excitation, solve the contraction model, and the activation derivative.
 
 use crate::activation::{activation_derivative, effective_activation};
+use crate::geometry::{Consts, Fiber};
 use crate::params::{MuscleConfig, MuscleModel, MuscleParams, MuscleState};
 use crate::{gh2010, m2012};
 
@@ -60,16 +61,8 @@ impl MuscleParams {
         v_mtu: f64,
     ) -> MuscleOutput {
         let _ = v_mtu;
-        let u = excitation.max(cfg.min_excitation).min(cfg.max_excitation);
-        let a = effective_activation(cfg.activation, state.activation, cfg.min_excitation);
-        let da = activation_derivative(
-            cfg.activation,
-            self.activation_rate,
-            self.deactivation_rate,
-            u,
-            a,
-        );
-        let f_max = self.max_isometric_force;
+        let act = self.activation_terms(cfg, state, excitation);
+        let a = act.1;
         let (c, fiber, f_t, active, passive, v) = match cfg.model {
             MuscleModel::M2012Fast { xi } => {
                 // xi ≤ 0 fails `MuscleConfig::validate`; the floor keeps an unchecked config finite.
@@ -87,25 +80,82 @@ impl MuscleParams {
                 (c, s.fiber, s.f_se, active, s.f_pe - s.f_be, s.v)
             }
             MuscleModel::OpenSimMillard { beta } => {
-                let k = match &self.opensim_curves {
-                    Some(k) => &**k,
-                    None => default_curves(),
-                };
+                let k = self.millard_curves();
                 let c = crate::osim_millard::consts(self, k);
-                // The previous velocity in the solve's unit, v_max l_opt per second.
-                let v_prev = state.fiber_velocity * c.inv_l_opt / self.max_contraction_velocity;
-                let s = crate::osim_millard::solve(
-                    &c,
-                    k,
-                    beta,
-                    a,
-                    state.fiber_length,
-                    l_mtu,
-                    if v_prev.is_finite() { v_prev } else { 0.0 },
-                );
+                let v_guess = crate::osim_millard::v_guess(self, &c, state);
+                let s =
+                    crate::osim_millard::solve(&c, k, beta, a, state.fiber_length, l_mtu, v_guess);
                 (c, s.fiber, s.f_t, s.active, s.passive, s.v)
             }
         };
+        self.output(act, &c, &fiber, f_t, active, passive, v)
+    }
+
+    /// Excitation u after the clamp, effective activation a [-] and da/dt [1/s]: the
+    /// activation part of [`MuscleParams::eval`].
+    #[inline]
+    pub(crate) fn activation_terms(
+        &self,
+        cfg: &MuscleConfig,
+        state: &MuscleState,
+        excitation: f64,
+    ) -> (f64, f64, f64) {
+        let u = excitation.max(cfg.min_excitation).min(cfg.max_excitation);
+        let a = effective_activation(cfg.activation, state.activation, cfg.min_excitation);
+        let da = activation_derivative(
+            cfg.activation,
+            self.activation_rate,
+            self.deactivation_rate,
+            u,
+            a,
+        );
+        (u, a, da)
+    }
+
+    /// The muscle's own OpenSim curves, or OpenSim's defaults.
+    #[inline]
+    pub(crate) fn millard_curves(&self) -> &crate::osim_curves::MillardCurves {
+        match &self.opensim_curves {
+            Some(k) => k,
+            None => default_curves(),
+        }
+    }
+
+    /// [`MuscleOutput`] from the activation terms and the contraction model's solution:
+    /// normalized forces [-], v [v_max l_opt/s].
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn output(
+        &self,
+        act: (f64, f64, f64),
+        c: &Consts,
+        fiber: &Fiber,
+        f_t: f64,
+        active: f64,
+        passive: f64,
+        v: f64,
+    ) -> MuscleOutput {
+        MuscleOutput {
+            pennation: fiber.alpha(),
+            ..self.output_unpennated(act, c, fiber, f_t, active, passive, v)
+        }
+    }
+
+    /// [`MuscleParams::output`] without the pennation (NaN; an `atan` that the muscle batch
+    /// leaves to `BatchOutput`).
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    pub(crate) fn output_unpennated(
+        &self,
+        (u, a, da): (f64, f64, f64),
+        c: &Consts,
+        fiber: &Fiber,
+        f_t: f64,
+        active: f64,
+        passive: f64,
+        v: f64,
+    ) -> MuscleOutput {
+        let f_max = self.max_isometric_force;
         // v is in v_max l_opt per second; the SCONE sensor wants l_opt per second.
         let fiber_velocity_norm = v * self.max_contraction_velocity;
         MuscleOutput {
@@ -116,7 +166,7 @@ impl MuscleParams {
             fiber_length_norm: fiber.norm,
             fiber_velocity: fiber_velocity_norm * c.l_opt,
             fiber_velocity_norm,
-            pennation: fiber.alpha(),
+            pennation: f64::NAN,
             tendon_length: fiber.tendon_length,
             tendon_force: f_t * f_max,
             active_fiber_force: active * f_max,
@@ -156,10 +206,7 @@ impl MuscleParams {
                 })
             }
             MuscleModel::OpenSimMillard { .. } => {
-                let k = match &self.opensim_curves {
-                    Some(k) => &**k,
-                    None => default_curves(),
-                };
+                let k = self.millard_curves();
                 let c = crate::osim_millard::consts(self, k);
                 bisect(c.l_min, c.l_max, l_mtu, |l| {
                     crate::osim_millard::static_residual(&c, k, a, l, l_mtu)

@@ -93,6 +93,481 @@ fn horner_du(u: f64, c: &[f64; 6]) -> f64 {
     c[1] + u * (2.0 * c[2] + u * (3.0 * c[3] + u * (4.0 * c[4] + u * (5.0 * c[5]))))
 }
 
+/// Most Newton iterations of one solve (u(x) inversion or damped equilibrium).
+const MAX_ITERATIONS: usize = 100;
+
+/// An iterative solve, one iteration per [`Iterate::step`]: false once it has converged.
+pub(crate) trait Iterate {
+    fn step(&mut self) -> bool;
+
+    /// Iterates to the end, alone (as [`iterate_all`] does, with the same bits).
+    #[inline]
+    fn finish(&mut self) {
+        for _ in 0..MAX_ITERATIONS {
+            if !self.step() {
+                break;
+            }
+        }
+    }
+}
+
+/// Solves run together per pass of [`iterate_all`] (a stack list of the live ones).
+const BATCH: usize = 64;
+
+/// Runs every solve to its end, each exactly as [`Iterate::finish`] would (the same IEEE
+/// operations, the same iteration cap: the same bits), one iteration of every live solve per
+/// pass: the solves are independent chains of dependent floating-point operations (a Newton
+/// iteration is ~70 cycles of latency and ~15 of throughput), so interleaving them lets the
+/// core overlap them, where one at a time it waits.
+#[inline]
+#[cfg(test)]
+pub(crate) fn iterate_all<T: Iterate>(items: &mut [T]) {
+    for chunk in items.chunks_mut(BATCH) {
+        let mut live = [0u8; BATCH];
+        for (k, l) in live.iter_mut().enumerate() {
+            *l = k as u8;
+        }
+        let mut n = chunk.len();
+        for _ in 0..MAX_ITERATIONS {
+            if n == 0 {
+                break;
+            }
+            let mut m = 0;
+            for j in 0..n {
+                let k = live[j];
+                let go = chunk[k as usize].step();
+                // Compaction in place (m ≤ j): the solves still going, in order.
+                live[m] = k;
+                m += go as usize;
+            }
+            n = m;
+        }
+    }
+}
+
+/// Runs every inversion to its end, bit for bit as [`Iterate::finish`] would, in SIMD lanes
+/// (`lanes`: the same IEEE operations per lane, each branch a lane select, a lane that has
+/// stopped kept as it is): the inversions of all muscles are independent, the lanes do up to
+/// 8 at the cost of one.
+pub(crate) fn invert_all(arch: pulp::Arch, items: &mut [Inversion]) {
+    for chunk in items.chunks_mut(BATCH) {
+        let n = chunk.len();
+        // Structure of arrays; the padding lanes start stopped.
+        let mut soa = InversionLanes {
+            n: lanes::padded(n),
+            live: [0.0; BATCH],
+            x: [0.0; BATCH],
+            u: [0.0; BATCH],
+            c: [[0.0; BATCH]; 6],
+        };
+        for (k, q) in chunk.iter().enumerate() {
+            let p = &q.c.cx[q.i];
+            (soa.live[k], soa.x[k], soa.u[k]) = (1.0, q.x, q.u);
+            for (j, c) in soa.c.iter_mut().enumerate() {
+                c[k] = p[j];
+            }
+        }
+        arch.dispatch(&mut soa);
+        for (k, q) in chunk.iter_mut().enumerate() {
+            q.u = soa.u[k];
+        }
+    }
+}
+
+/// [`invert_all`]'s lanes: 1 where live, x, the iterate u, x(u)'s power-basis coefficients.
+struct InversionLanes {
+    n: usize,
+    live: [f64; BATCH],
+    x: [f64; BATCH],
+    u: [f64; BATCH],
+    c: [[f64; BATCH]; 6],
+}
+
+impl pulp::WithSimd for &mut InversionLanes {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, s: S) {
+        use lanes::F;
+        let n = self.n;
+        let us = lanes::chunks_mut::<S>(&mut self.u[..n]);
+        let (zero, tol) = (F::splat(s, 0.0), F::splat(s, UTOL));
+        for (k, uk) in us.iter_mut().enumerate() {
+            let p = ld6(s, &self.c, k);
+            let x = ld_lanes(s, &self.x, k);
+            let mut live = ld_lanes(s, &self.live, k).gt(zero);
+            let mut u = F::new(s, *uk);
+            let (mut lo, mut hi) = (zero, F::splat(s, 1.0));
+            for _ in 0..MAX_ITERATIONS {
+                if !live.any() {
+                    break;
+                }
+                // `Inversion::step`, lane by lane.
+                let r = horner_lanes(u, &p) - x;
+                // |r| ≤ UTOL (false for NaN, as `abs() <=`).
+                let on = live & !(r.le(tol) & r.ge(-tol));
+                let up = r.gt(zero);
+                hi = F::select(on & up, u, hi);
+                lo = F::select(on & !up, u, lo);
+                let df = horner_du_lanes(u, &p);
+                let next = F::select(df.eq(zero), F::splat(s, f64::NAN), u - r / df);
+                let next = F::select(next.gt(lo) & next.lt(hi), next, 0.5 * (lo + hi));
+                live = on & !next.eq(u);
+                u = F::select(live, next, u);
+            }
+            *uk = u.get();
+        }
+    }
+}
+
+/// Lanes k of `x` (`lanes::chunks`).
+#[inline(always)]
+fn ld_lanes<S: pulp::Simd, const N: usize>(s: S, x: &[f64; N], k: usize) -> lanes::F<S> {
+    lanes::F::new(s, lanes::chunks::<S>(x)[k])
+}
+
+/// Lanes k of six arrays (a polynomial's coefficients).
+#[inline(always)]
+fn ld6<S: pulp::Simd, const N: usize>(s: S, c: &[[f64; N]; 6], k: usize) -> [lanes::F<S>; 6] {
+    [
+        ld_lanes(s, &c[0], k),
+        ld_lanes(s, &c[1], k),
+        ld_lanes(s, &c[2], k),
+        ld_lanes(s, &c[3], k),
+        ld_lanes(s, &c[4], k),
+        ld_lanes(s, &c[5], k),
+    ]
+}
+
+/// Stores lanes k of `x`.
+#[inline(always)]
+fn st_lanes<S: pulp::Simd, const N: usize>(x: &mut [f64; N], k: usize, v: lanes::F<S>) {
+    lanes::chunks_mut::<S>(x)[k] = v.get();
+}
+
+/// [`horner`] per lane (the same operations).
+#[inline(always)]
+fn horner_lanes<S: pulp::Simd>(u: lanes::F<S>, c: &[lanes::F<S>; 6]) -> lanes::F<S> {
+    c[0] + u * (c[1] + u * (c[2] + u * (c[3] + u * (c[4] + u * c[5]))))
+}
+
+/// [`horner_du`] per lane.
+#[inline(always)]
+fn horner_du_lanes<S: pulp::Simd>(u: lanes::F<S>, c: &[lanes::F<S>; 6]) -> lanes::F<S> {
+    c[1] + u * (2.0 * c[2] + u * (3.0 * c[3] + u * (4.0 * c[4] + u * (5.0 * c[5]))))
+}
+
+/// Damped equilibria per pass of [`damp_all`] (one muscle chunk).
+pub(crate) const DAMPED_BATCH: usize = 16;
+
+/// Runs every damped solve to its end, bit for bit as [`Iterate::finish`] would: Newton's step
+/// in u in SIMD lanes (as [`invert_all`]), the rare step in v (Newton leaving the segment or
+/// the bracket, which needs a new segment and an inversion) lane by lane in scalar code,
+/// completing the same iteration. At most [`DAMPED_BATCH`] solves.
+pub(crate) fn damp_all(arch: pulp::Arch, items: &mut [Damped]) {
+    let n = items.len();
+    assert!(n <= DAMPED_BATCH, "{n} damped solves");
+    if n == 0 {
+        return;
+    }
+    let z = [0.0; DAMPED_BATCH];
+    let mut l = DampedLanes {
+        n: lanes::padded(n),
+        curve: [items[0].c; DAMPED_BATCH],
+        live: z,
+        a: z,
+        b: z,
+        target: z,
+        tol: z,
+        u: z,
+        lo: z,
+        hi: z,
+        x: z,
+        y: z,
+        g: z,
+        dx: z,
+        dy: z,
+        other: z,
+        cx: [z; 6],
+        cy: [z; 6],
+    };
+    for (k, d) in items.iter().enumerate() {
+        l.curve[k] = d.c;
+        (l.live[k], l.a[k], l.b[k], l.target[k], l.tol[k]) = (1.0, d.a, d.b, d.target, d.tol);
+        (l.u[k], l.lo[k], l.hi[k], l.x[k], l.y[k]) = (d.u, d.lo, d.hi, d.x, d.y);
+        l.load_segment(k, d.i);
+    }
+    arch.dispatch(&mut l);
+    for (k, d) in items.iter_mut().enumerate() {
+        (d.u, d.x, d.y) = (l.u[k], l.x[k], l.y[k]);
+    }
+}
+
+/// [`damp_all`]'s lanes: [`Damped`]'s fields as arrays, the current segment's x(u), y(u)
+/// coefficients, and the step's g, dx/du, dy/du where the lane takes the step in v (`other`).
+struct DampedLanes<'a> {
+    n: usize,
+    curve: [&'a SmoothSegmented; DAMPED_BATCH],
+    live: [f64; DAMPED_BATCH],
+    a: [f64; DAMPED_BATCH],
+    b: [f64; DAMPED_BATCH],
+    target: [f64; DAMPED_BATCH],
+    tol: [f64; DAMPED_BATCH],
+    u: [f64; DAMPED_BATCH],
+    lo: [f64; DAMPED_BATCH],
+    hi: [f64; DAMPED_BATCH],
+    x: [f64; DAMPED_BATCH],
+    y: [f64; DAMPED_BATCH],
+    g: [f64; DAMPED_BATCH],
+    dx: [f64; DAMPED_BATCH],
+    dy: [f64; DAMPED_BATCH],
+    other: [f64; DAMPED_BATCH],
+    cx: [[f64; DAMPED_BATCH]; 6],
+    cy: [[f64; DAMPED_BATCH]; 6],
+}
+
+impl DampedLanes<'_> {
+    fn load_segment(&mut self, k: usize, i: usize) {
+        let c = self.curve[k];
+        for j in 0..6 {
+            (self.cx[j][k], self.cy[j][k]) = (c.cx[i][j], c.cy[i][j]);
+        }
+    }
+
+    /// The rest of lane k's iteration (`Damped::step` after Newton's step in u failed): the
+    /// step in v, bisecting if need be, then the new segment and u.
+    fn step_in_v(&mut self, k: usize) {
+        let (x, g, dx, dy) = (self.x[k], self.g[k], self.dx[k], self.dy[k]);
+        let (a, b, lo, hi) = (self.a[k], self.b[k], self.lo[k], self.hi[k]);
+        let mut vn = x - g / (a * dy / dx + b);
+        if !(vn > lo && vn < hi) || vn == x {
+            vn = 0.5 * (lo + hi);
+        }
+        if vn == x {
+            self.live[k] = 0.0;
+            return;
+        }
+        let c = self.curve[k];
+        let i = c.index(vn);
+        self.u[k] = c.solve_u(i, vn);
+        self.load_segment(k, i);
+        self.live[k] = 1.0;
+    }
+}
+
+impl pulp::WithSimd for &mut DampedLanes<'_> {
+    type Output = ();
+    #[inline(always)]
+    fn with_simd<S: pulp::Simd>(self, s: S) {
+        use lanes::F;
+        let (zero, one) = (F::splat(s, 0.0), F::splat(s, 1.0));
+        for _ in 0..MAX_ITERATIONS {
+            let mut any = false;
+            for k in 0..self.n / S::F64_LANES {
+                let live = ld_lanes(s, &self.live, k).gt(zero);
+                if !live.any() {
+                    continue;
+                }
+                any = true;
+                // `Damped::step`, lane by lane, up to Newton's step in u.
+                let (px, py) = (ld6(s, &self.cx, k), ld6(s, &self.cy, k));
+                let (a, b) = (ld_lanes(s, &self.a, k), ld_lanes(s, &self.b, k));
+                let (u, tol) = (ld_lanes(s, &self.u, k), ld_lanes(s, &self.tol, k));
+                let (x, y) = (horner_lanes(u, &px), horner_lanes(u, &py));
+                let (x_was, y_was) = (ld_lanes(s, &self.x, k), ld_lanes(s, &self.y, k));
+                st_lanes(&mut self.x, k, F::select(live, x, x_was));
+                st_lanes(&mut self.y, k, F::select(live, y, y_was));
+                let g = a * y + b * x - ld_lanes(s, &self.target, k);
+                let on = live & !(g.le(tol) & g.ge(-tol));
+                let up = g.gt(zero);
+                let (lo, hi) = (ld_lanes(s, &self.lo, k), ld_lanes(s, &self.hi, k));
+                let hi = F::select(on & up, hi.min(x), hi);
+                let lo = F::select(on & !up, lo.max(x), lo);
+                let (dx, dy) = (horner_du_lanes(u, &px), horner_du_lanes(u, &py));
+                let next = u - g / (a * dy + b * dx);
+                let unit = on & next.ge(zero) & next.le(one);
+                let moved = unit & !next.eq(u);
+                let xn = horner_lanes(next, &px);
+                let cont = moved & xn.gt(lo) & xn.lt(hi);
+                let other = on & !(unit & next.eq(u)) & !cont;
+                st_lanes(&mut self.u, k, F::select(moved, next, u));
+                st_lanes(&mut self.lo, k, lo);
+                st_lanes(&mut self.hi, k, hi);
+                st_lanes(&mut self.live, k, F::select(cont, one, zero));
+                st_lanes(&mut self.other, k, F::select(other, one, zero));
+                st_lanes(&mut self.g, k, g);
+                st_lanes(&mut self.dx, k, dx);
+                st_lanes(&mut self.dy, k, dy);
+            }
+            if !any {
+                break;
+            }
+            for k in 0..self.n {
+                if self.other[k] != 0.0 {
+                    self.other[k] = 0.0;
+                    self.step_in_v(k);
+                }
+            }
+        }
+    }
+}
+
+/// The inversion x(u) = x on one segment of a curve: Newton's method from a guess of u, kept
+/// inside the bracket that the iterates establish (bisection where Newton leaves it), to
+/// |x(u) − x| ≤ `UTOL`.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Inversion<'a> {
+    c: &'a SmoothSegmented,
+    i: usize,
+    x: f64,
+    /// The iterate [-].
+    pub u: f64,
+    lo: f64,
+    hi: f64,
+}
+
+impl<'a> Inversion<'a> {
+    #[inline]
+    pub(crate) fn new(c: &'a SmoothSegmented, i: usize, x: f64, u: f64) -> Self {
+        Inversion {
+            c,
+            i,
+            x,
+            u,
+            lo: 0.0,
+            hi: 1.0,
+        }
+    }
+
+    /// y(u) of the curve [-].
+    #[inline]
+    pub fn value(&self) -> f64 {
+        horner(self.u, &self.c.cy[self.i])
+    }
+}
+
+impl Iterate for Inversion<'_> {
+    #[inline(always)]
+    fn step(&mut self) -> bool {
+        let (p, u) = (&self.c.cx[self.i], self.u);
+        let f = horner(u, p) - self.x;
+        if f.abs() <= UTOL {
+            return false;
+        }
+        // x(u) increases along every segment of these curves.
+        if f > 0.0 {
+            self.hi = u;
+        } else {
+            self.lo = u;
+        }
+        let df = horner_du(u, p);
+        let mut next = if df != 0.0 { u - f / df } else { f64::NAN };
+        if !(next > self.lo && next < self.hi) {
+            next = 0.5 * (self.lo + self.hi);
+        }
+        if next == u {
+            return false;
+        }
+        self.u = next;
+        true
+    }
+}
+
+/// [`SmoothSegmented::start`]: y is known, or the inversion that finds it.
+pub(crate) enum Start<'a> {
+    Done(f64),
+    Invert(Inversion<'a>),
+}
+
+/// [`SmoothSegmented::damped_start`]: (v, y) on an extrapolated line, or the inversion of the
+/// first guess and the solve that follows it (its `u` set from the inversion).
+pub(crate) enum DampedStart<'a> {
+    Done(f64, f64),
+    Solve(Inversion<'a>, Damped<'a>),
+}
+
+/// Newton's method in the force–velocity curve's Bézier parameter for a·y(v) + b·v = target
+/// ([`SmoothSegmented::solve_damped`]); (x, y) is the last iterate's curve point.
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Damped<'a> {
+    c: &'a SmoothSegmented,
+    a: f64,
+    b: f64,
+    target: f64,
+    tol: f64,
+    i: usize,
+    /// The iterate [-] (set from the start's inversion before the first step).
+    pub u: f64,
+    lo: f64,
+    hi: f64,
+    /// v and y(v) of the last iterate [-].
+    pub x: f64,
+    pub y: f64,
+}
+
+impl<'a> Damped<'a> {
+    /// A placeholder (for arrays of solves), never stepped.
+    pub(crate) fn idle(c: &'a SmoothSegmented) -> Self {
+        Damped {
+            c,
+            a: 0.0,
+            b: 1.0,
+            target: 0.0,
+            tol: 0.0,
+            i: 0,
+            u: 0.0,
+            lo: 0.0,
+            hi: 0.0,
+            x: 0.0,
+            y: 0.0,
+        }
+    }
+}
+
+impl Iterate for Damped<'_> {
+    #[inline(always)]
+    fn step(&mut self) -> bool {
+        let c = self.c;
+        let (a, b) = (self.a, self.b);
+        let (px, py) = (&c.cx[self.i], &c.cy[self.i]);
+        let u = self.u;
+        let (x, y) = (horner(u, px), horner(u, py));
+        (self.x, self.y) = (x, y);
+        let g = a * y + b * x - self.target;
+        if g.abs() <= self.tol {
+            return false;
+        }
+        if g > 0.0 {
+            self.hi = self.hi.min(x);
+        } else {
+            self.lo = self.lo.max(x);
+        }
+        let (dx, dy) = (horner_du(u, px), horner_du(u, py));
+        let next = u - g / (a * dy + b * dx);
+        if (0.0..=1.0).contains(&next) {
+            // x(next) stays inside the bracket or the next pass bisects.
+            if next == u {
+                return false;
+            }
+            self.u = next;
+            let xn = horner(next, px);
+            if xn > self.lo && xn < self.hi {
+                return true;
+            }
+        }
+        // Newton leaves the segment or the bracket: step in v, bisecting if need be.
+        let mut vn = x - g / (a * dy / dx + b);
+        if !(vn > self.lo && vn < self.hi) || vn == x {
+            vn = 0.5 * (self.lo + self.hi);
+        }
+        if vn == x {
+            return false;
+        }
+        self.i = c.index(vn);
+        self.u = c.solve_u(self.i, vn);
+        true
+    }
+}
+
 /// `SegmentedQuinticBezierToolkit::calcQuinticBezierCornerControlPoints`: a segment from
 /// (x0, y0) with slope dydx0 to (x1, y1) with slope dydx1, bent towards the tangents'
 /// intersection by `c` (already scaled, 0.1 … 0.9).
@@ -277,31 +752,78 @@ impl SmoothSegmented {
     /// Newton's method from `u` for x(u) = x on segment `i`, kept inside the bracket that
     /// the iterates establish (bisection where Newton leaves it).
     #[inline]
-    fn newton_u(&self, i: usize, x: f64, mut u: f64) -> f64 {
-        let p = &self.cx[i];
-        let (mut lo, mut hi) = (0.0f64, 1.0f64);
-        for _ in 0..100 {
-            let f = horner(u, p) - x;
-            if f.abs() <= UTOL {
+    fn newton_u(&self, i: usize, x: f64, u: f64) -> f64 {
+        let mut inv = Inversion::new(self, i, x, u);
+        for _ in 0..MAX_ITERATIONS {
+            if !inv.step() {
                 break;
             }
-            // x(u) increases along every segment of these curves.
-            if f > 0.0 {
-                hi = u;
-            } else {
-                lo = u;
-            }
-            let df = horner_du(u, p);
-            let mut next = if df != 0.0 { u - f / df } else { f64::NAN };
-            if !(next > lo && next < hi) {
-                next = 0.5 * (lo + hi);
-            }
-            if next == u {
-                break;
-            }
-            u = next;
         }
-        u
+        inv.u
+    }
+
+    /// The first part of [`SmoothSegmented::value`]: y outside the Bézier segments, else the
+    /// segment and the guess of u for the inversion.
+    #[inline]
+    pub(crate) fn start(&self, x: f64) -> Start<'_> {
+        if x < self.x0 {
+            return Start::Done(self.y0 + self.dydx0 * (x - self.x0));
+        }
+        if x > self.x1 {
+            return Start::Done(self.y1 + self.dydx1 * (x - self.x1));
+        }
+        if x.is_nan() {
+            return Start::Done(f64::NAN);
+        }
+        let i = self.index(x);
+        Start::Invert(Inversion::new(self, i, x, self.table_u(i, x)))
+    }
+
+    /// The first part of [`SmoothSegmented::solve_damped`]: the root where it lies on an
+    /// extrapolated line, else the solve's start (its iterations from the inversion's u).
+    #[inline]
+    pub(crate) fn damped_start(
+        &self,
+        a: f64,
+        b: f64,
+        target: f64,
+        tol: f64,
+        guess: f64,
+    ) -> DampedStart<'_> {
+        let g0 = a * self.y0 + b * self.x0 - target;
+        if g0 >= 0.0 {
+            let v = self.x0 - g0 / (a * self.dydx0 + b);
+            return DampedStart::Done(v, self.y0 + self.dydx0 * (v - self.x0));
+        }
+        let g1 = a * self.y1 + b * self.x1 - target;
+        if g1 <= 0.0 {
+            let v = self.x1 - g1 / (a * self.dydx1 + b);
+            return DampedStart::Done(v, self.y1 + self.dydx1 * (v - self.x1));
+        }
+        // The root is inside (x0, x1): a bracket in v that the iterates shrink.
+        let (lo, hi) = (self.x0, self.x1);
+        let v = if guess > lo && guess < hi {
+            guess
+        } else {
+            0.5 * (lo + hi)
+        };
+        let i = self.index(v);
+        DampedStart::Solve(
+            Inversion::new(self, i, v, self.table_u(i, v)),
+            Damped {
+                c: self,
+                a,
+                b,
+                target,
+                tol,
+                i,
+                u: 0.0,
+                lo,
+                hi,
+                x: v,
+                y: 0.0,
+            },
+        )
     }
 
     /// The root v of a·y(v) + b·v = target (a ≥ 0, b > 0: strictly increasing in v) and
@@ -312,81 +834,27 @@ impl SmoothSegmented {
     /// root is exact.
     #[inline]
     pub fn solve_damped(&self, a: f64, b: f64, target: f64, tol: f64, guess: f64) -> (f64, f64) {
-        let g0 = a * self.y0 + b * self.x0 - target;
-        if g0 >= 0.0 {
-            let v = self.x0 - g0 / (a * self.dydx0 + b);
-            return (v, self.y0 + self.dydx0 * (v - self.x0));
+        match self.damped_start(a, b, target, tol, guess) {
+            DampedStart::Done(v, y) => (v, y),
+            DampedStart::Solve(mut inv, mut d) => {
+                inv.finish();
+                d.u = inv.u;
+                d.finish();
+                (d.x, d.y)
+            }
         }
-        let g1 = a * self.y1 + b * self.x1 - target;
-        if g1 <= 0.0 {
-            let v = self.x1 - g1 / (a * self.dydx1 + b);
-            return (v, self.y1 + self.dydx1 * (v - self.x1));
-        }
-        // The root is inside (x0, x1): a bracket in v that the iterates shrink.
-        let (mut lo, mut hi) = (self.x0, self.x1);
-        let v = if guess > lo && guess < hi {
-            guess
-        } else {
-            0.5 * (lo + hi)
-        };
-        let mut i = self.index(v);
-        let mut u = self.solve_u(i, v);
-        let (mut x, mut y) = (v, 0.0);
-        for _ in 0..100 {
-            let (px, py) = (&self.cx[i], &self.cy[i]);
-            x = horner(u, px);
-            y = horner(u, py);
-            let g = a * y + b * x - target;
-            if g.abs() <= tol {
-                break;
-            }
-            if g > 0.0 {
-                hi = hi.min(x);
-            } else {
-                lo = lo.max(x);
-            }
-            let (dx, dy) = (horner_du(u, px), horner_du(u, py));
-            let next = u - g / (a * dy + b * dx);
-            if (0.0..=1.0).contains(&next) {
-                // x(next) stays inside the bracket or the next pass bisects.
-                if next == u {
-                    break;
-                }
-                u = next;
-                let xn = horner(u, px);
-                if xn > lo && xn < hi {
-                    continue;
-                }
-            }
-            // Newton leaves the segment or the bracket: step in v, bisecting if need be.
-            let mut vn = x - g / (a * dy / dx + b);
-            if !(vn > lo && vn < hi) || vn == x {
-                vn = 0.5 * (lo + hi);
-            }
-            if vn == x {
-                break;
-            }
-            i = self.index(vn);
-            u = self.solve_u(i, vn);
-        }
-        (x, y)
     }
 
     /// y(x) [-].
     #[inline]
     pub fn value(&self, x: f64) -> f64 {
-        if x < self.x0 {
-            return self.y0 + self.dydx0 * (x - self.x0);
+        match self.start(x) {
+            Start::Done(y) => y,
+            Start::Invert(mut inv) => {
+                inv.finish();
+                inv.value()
+            }
         }
-        if x > self.x1 {
-            return self.y1 + self.dydx1 * (x - self.x1);
-        }
-        if x.is_nan() {
-            return f64::NAN;
-        }
-        let i = self.index(x);
-        let u = self.solve_u(i, x);
-        horner(u, &self.cy[i])
     }
 
     /// (y, dy/dx) at x.

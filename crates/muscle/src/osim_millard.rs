@@ -7,8 +7,11 @@
 //! (`isFiberStateClamped`).
 
 use crate::geometry::{Consts, Fiber};
-use crate::osim_curves::MillardCurves;
-use crate::params::MuscleParams;
+use crate::mtu::MuscleOutput;
+use crate::osim_curves::{
+    damp_all, invert_all, Damped, DampedStart, Inversion, MillardCurves, Start,
+};
+use crate::params::{MuscleConfig, MuscleParams, MuscleState};
 
 /// Kinematics and normalized forces of one MTU.
 #[derive(Clone, Copy, Debug)]
@@ -39,6 +42,53 @@ fn statics(c: &Consts, k: &MillardCurves, l_m: f64, l_mtu: f64) -> (Fiber, f64, 
     (fiber, fl, fpe, fse)
 }
 
+/// OpenSim's tolerance of the damped equilibrium (normalized force) [-].
+const TOL: f64 = 1e-13;
+
+/// The previous evaluation's fibre velocity in the solve's unit [v_max l_opt/s] (0 where not
+/// finite): the first guess of the damped equilibrium.
+#[inline]
+pub(crate) fn v_guess(p: &MuscleParams, c: &Consts, state: &MuscleState) -> f64 {
+    let v_prev = state.fiber_velocity * c.inv_l_opt / p.max_contraction_velocity;
+    if v_prev.is_finite() {
+        v_prev
+    } else {
+        0.0
+    }
+}
+
+/// The damped equilibrium's a f_L and right-hand side f_SE/cos φ − f_PE [-].
+#[inline]
+fn balance(a: f64, fiber: &Fiber, fl: f64, fpe: f64, fse: f64) -> (f64, f64) {
+    (a * fl, fse * fiber.inv_cos_alpha() - fpe)
+}
+
+/// The solution from the equilibrium's root (v, f_V(v)): a fibre at its floor is held
+/// (`isFiberStateClamped`).
+#[inline]
+fn finish(
+    k: &MillardCurves,
+    beta: f64,
+    fiber: Fiber,
+    afl: f64,
+    fpe: f64,
+    fse: f64,
+    (v, fv): (f64, f64),
+) -> Solution {
+    let (mut v, mut fv) = (v, fv);
+    if fiber.at_floor && v < 0.0 {
+        v = 0.0;
+        fv = k.force_velocity.value(0.0);
+    }
+    Solution {
+        fiber,
+        f_t: fse,
+        active: afl * fv,
+        passive: fpe + beta * v,
+        v,
+    }
+}
+
 /// The damped equilibrium a f_L f_V(v) + β v = f_SE/cos φ − f_PE for v (the residual is
 /// strictly increasing: f_V′ ≥ 0, β > 0), by Newton's method on the force–velocity curve's
 /// Bézier parameter (`SmoothSegmented::solve_damped`) from `v_guess` [v_max l_opt/s] (the
@@ -54,21 +104,120 @@ pub(crate) fn solve(
     v_guess: f64,
 ) -> Solution {
     let (fiber, fl, fpe, fse) = statics(c, k, l_m, l_mtu);
-    let target = fse * fiber.inv_cos_alpha() - fpe;
-    let afl = a * fl;
-    let (mut v, mut fv) = k
+    let (afl, target) = balance(a, &fiber, fl, fpe, fse);
+    let root = k
         .force_velocity
-        .solve_damped(afl, beta, target, 1e-13, v_guess);
-    if fiber.at_floor && v < 0.0 {
-        v = 0.0;
-        fv = k.force_velocity.value(0.0);
-    }
-    Solution {
-        fiber,
-        f_t: fse,
-        active: afl * fv,
-        passive: fpe + beta * v,
-        v,
+        .solve_damped(afl, beta, target, TOL, v_guess);
+    finish(k, beta, fiber, afl, fpe, fse, root)
+}
+
+/// Muscles per pass of [`eval_all`] (its stack arrays).
+const CHUNK: usize = crate::osim_curves::DAMPED_BATCH;
+
+/// Per muscle of [`eval_all`]: what the solves need and the output keeps.
+#[derive(Clone, Copy, Default)]
+struct Pending {
+    act: (f64, f64, f64),
+    c: Consts,
+    fiber: Fiber,
+    guess: f64,
+    /// f_L, f_PE, f_SE [-].
+    f: [f64; 3],
+    /// The equilibrium's a f_L and (v, f_V(v)).
+    afl: f64,
+    root: (f64, f64),
+}
+
+/// `MuscleParams::eval` of every muscle (OpenSim Millard, fibre damping `beta`), bit for bit,
+/// with the Newton solves of all muscles interleaved (`osim_curves::iterate_all`): first the
+/// u(x) inversions of f_L, f_PE, f_SE, then those of each equilibrium's first guess, then the
+/// equilibria. `input(i)` reads muscle i's state, excitation and MTU length; `emit` takes
+/// its output, without the pennation (NaN), and its fibre geometry (for the pennation);
+/// `arch` is the instruction set of the solves' lanes.
+pub(crate) fn eval_all(
+    arch: pulp::Arch,
+    params: &[MuscleParams],
+    cfg: &MuscleConfig,
+    beta: f64,
+    input: impl Fn(usize) -> (MuscleState, f64, f64),
+    mut emit: impl FnMut(usize, &MuscleOutput, &Fiber),
+) {
+    for (ci, ps) in params.chunks(CHUNK).enumerate() {
+        let base = ci * CHUNK;
+        let idle = &ps[0].millard_curves().force_velocity;
+        let mut m_ = [Pending::default(); CHUNK];
+        let mut inv = [Inversion::new(idle, 0, 0.0, 0.0); 3 * CHUNK];
+        let mut slot = [(0u8, 0u8); 3 * CHUNK];
+        let mut ni = 0;
+        for (m, p) in ps.iter().enumerate() {
+            let (state, excitation, l_mtu) = input(base + m);
+            let k = p.millard_curves();
+            let c = consts(p, k);
+            let fiber = c.fiber(state.fiber_length, l_mtu);
+            let x = [fiber.norm, fiber.norm, 1.0 + fiber.strain];
+            let curves = [
+                &k.active_force_length,
+                &k.fiber_force_length,
+                &k.tendon_force_length,
+            ];
+            let pm = &mut m_[m];
+            for (j, (curve, x)) in curves.into_iter().zip(x).enumerate() {
+                match curve.start(x) {
+                    Start::Done(y) => pm.f[j] = y,
+                    Start::Invert(q) => {
+                        (inv[ni], slot[ni]) = (q, (m as u8, j as u8));
+                        ni += 1;
+                    }
+                }
+            }
+            (pm.act, pm.c, pm.fiber) = (p.activation_terms(cfg, &state, excitation), c, fiber);
+            pm.guess = v_guess(p, &c, &state);
+        }
+        invert_all(arch, &mut inv[..ni]);
+        for (q, &(m, j)) in inv[..ni].iter().zip(&slot[..ni]) {
+            m_[m as usize].f[j as usize] = q.value();
+        }
+        // The equilibria: their first guesses' inversions, then Newton in u.
+        let mut damped = [Damped::idle(idle); CHUNK];
+        let mut which = [0u8; CHUNK];
+        let mut nd = 0;
+        for (m, p) in ps.iter().enumerate() {
+            let pm = &mut m_[m];
+            let [fl, fpe, fse] = pm.f;
+            let (afl, target) = balance(pm.act.1, &pm.fiber, fl, fpe, fse);
+            pm.afl = afl;
+            let fv = &p.millard_curves().force_velocity;
+            match fv.damped_start(afl, beta, target, TOL, pm.guess) {
+                DampedStart::Done(v, y) => pm.root = (v, y),
+                DampedStart::Solve(q, d) => {
+                    (inv[nd], damped[nd], which[nd]) = (q, d, m as u8);
+                    nd += 1;
+                }
+            }
+        }
+        invert_all(arch, &mut inv[..nd]);
+        for (d, q) in damped[..nd].iter_mut().zip(&inv[..nd]) {
+            d.u = q.u;
+        }
+        damp_all(arch, &mut damped[..nd]);
+        for (d, &m) in damped[..nd].iter().zip(&which[..nd]) {
+            m_[m as usize].root = (d.x, d.y);
+        }
+        for (m, p) in ps.iter().enumerate() {
+            let pm = &m_[m];
+            let [_, fpe, fse] = pm.f;
+            let s = finish(
+                p.millard_curves(),
+                beta,
+                pm.fiber,
+                pm.afl,
+                fpe,
+                fse,
+                pm.root,
+            );
+            let o = p.output_unpennated(pm.act, &pm.c, &s.fiber, s.f_t, s.active, s.passive, s.v);
+            emit(base + m, &o, &s.fiber);
+        }
     }
 }
 
