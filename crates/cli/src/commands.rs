@@ -703,21 +703,35 @@ pub fn report_seeds(a: ReportArgs) -> Result<()> {
             "table3_seeds_csv": f.table_csv.display().to_string(),
             "per_seed_csv": f.per_seed_csv.display().to_string(),
             "figure": f.figure.display().to_string(),
+            "table3_seeds_all_results_csv": f.all_results_csv.display().to_string(),
             "aggregate": serde_json::to_value(&f.aggregate).unwrap_or(Value::Null),
+            "all_results": serde_json::to_value(&f.all_results).unwrap_or(Value::Null),
             "battery_seeds_md": battery.as_ref().map(|p| p.display().to_string()),
             "warnings": o.notes,
         });
         println!("{j}");
         return Ok(());
     }
-    for p in [&f.table_md, &f.table_csv, &f.per_seed_csv, &f.figure]
-        .into_iter()
-        .chain(battery.as_ref())
+    for p in [
+        &f.table_md,
+        &f.table_csv,
+        &f.all_results_csv,
+        &f.per_seed_csv,
+        &f.figure,
+    ]
+    .into_iter()
+    .chain(battery.as_ref())
     {
         println!("wrote   {}", p.display());
     }
-    for c in &f.aggregate.claims {
-        println!("  {}: {} of {}", c.text.trim_start(), c.k(), c.n());
+    for (label, a) in [
+        ("robust results", &f.aggregate),
+        ("all results", &f.all_results),
+    ] {
+        println!("claims over the {label}:");
+        for c in &a.claims {
+            println!("  {}: {} of {}", c.text.trim_start(), c.k(), c.n());
+        }
     }
     Ok(())
 }

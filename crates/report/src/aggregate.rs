@@ -77,6 +77,14 @@ impl Survival {
 }
 
 impl SeedStage {
+    /// Issue 26 (the study's §3.7.4 rule, applied to every published result): it walks twice
+    /// its horizon and so do at least [`MIN_PERTURBED`] of its ±0.1 % perturbed copies.
+    /// `None`: not replayed so (no verdict).
+    pub fn robust(&self) -> Option<bool> {
+        let (s, p) = (self.survival?, self.perturbed?);
+        Some(s.survives() && p[0] >= MIN_PERTURBED)
+    }
+
     /// Walk ratio = step length / step frequency [m·s].
     pub fn walk_ratio_m_s(&self) -> f64 {
         self.step_length_m / self.step_frequency_hz
@@ -137,6 +145,10 @@ pub struct AggregateOptions {
     pub seed: u64,
     /// Which strides the per-seed values come from, in words (printed under the title).
     pub window: Option<String>,
+    /// Count only robust results ([`SeedStage::robust`]; issue 26: a result that is not
+    /// robust is not a published walking result): the others are left out of every cell,
+    /// gain and claim, as a missing stage is.
+    pub robust_only: bool,
 }
 
 impl Default for AggregateOptions {
@@ -145,6 +157,7 @@ impl Default for AggregateOptions {
             resamples: 10_000,
             seed: 13,
             window: None,
+            robust_only: false,
         }
     }
 }
@@ -525,6 +538,11 @@ pub fn aggregate(
     paper: &Paper,
 ) -> Aggregate {
     let mut seeds: Vec<SeedResult> = seeds.to_vec();
+    if opts.robust_only {
+        for sc in seeds.iter_mut().flat_map(|s| s.controllers.values_mut()) {
+            sc.stages.retain(|_, x| x.robust() == Some(true));
+        }
+    }
     seeds.sort_by_key(|s| s.seed);
     let range = |q: &str| {
         norm.range(q)
@@ -660,12 +678,22 @@ fn seed_list(v: &[u64]) -> String {
     }
 }
 
-/// The Markdown of `table3-seeds.md`.
+/// The Markdown of `table3-seeds.md`: Table III, gains and claims of `a`, then the per-seed
+/// table of `seeds`.
 pub fn markdown(a: &Aggregate, seeds: &[SeedResult], paper: &Paper) -> String {
+    format!(
+        "# Table III over seeds\n\n{}{}",
+        table3_markdown(a, paper, "##"),
+        per_seed_markdown(seeds, paper)
+    )
+}
+
+/// Table III over seeds, the gains and the claims of `a`, their section headings at level
+/// `h` (`##`).
+fn table3_markdown(a: &Aggregate, paper: &Paper, h: &str) -> String {
     let mut md = String::new();
     let n_trace: usize = a.cells.iter().map(|c| c.from_trace).sum();
     let n_all: usize = a.cells.iter().map(|c| c.seeds.len()).sum();
-    let _ = writeln!(md, "# Table III over seeds\n");
     let _ = writeln!(
         md,
         "{} seeds ({}). Each cell: the median over the seeds that have the stage, and the range \
@@ -739,11 +767,17 @@ pub fn markdown(a: &Aggregate, seeds: &[SeedResult], paper: &Paper) -> String {
     }
     let _ = writeln!(
         md,
-        "\n## Velocity gain over the two-step solution\n\nPer seed: step velocity − the same seed's \
-         two-step velocity. Median over seeds with a percentile-bootstrap 95 % interval ({} \
-         resamples, ChaCha20 seed {}; none with fewer than 2 seeds); *study*: from its published \
-         Table III.\n",
-        a.options.resamples, a.options.seed
+        "\n{h} Velocity gain over the two-step solution\n\nPer seed: step velocity − the same \
+         seed's two-step velocity{}. Median over seeds with a percentile-bootstrap 95 % interval \
+         ({} resamples, ChaCha20 seed {}; none with fewer than 2 seeds); *study*: from its \
+         published Table III.\n",
+        if a.options.robust_only {
+            ", both robust"
+        } else {
+            ""
+        },
+        a.options.resamples,
+        a.options.seed
     );
     md.push_str("| Controller | Step | N seeds | median gain (m/s) | 95 % CI | range | study |\n|---|---|---|---|---|---|---|\n");
     for g in &a.gains {
@@ -767,10 +801,21 @@ pub fn markdown(a: &Aggregate, seeds: &[SeedResult], paper: &Paper) -> String {
         );
     }
     let both = a.claims.first().map_or(0, |c| c.n() + c.missing.len());
+    let missing = if a.options.robust_only {
+        "no robust result of a stage"
+    } else {
+        "missing a stage"
+    };
     let _ = writeln!(
         md,
-        "\n## The study's claims, over the {both} seeds with both controllers\n\nN: the seeds with \
-         both controllers and every stage the claim compares (a missing stage is not counted).\n"
+        "\n{h} The study's claims, over the {both} seeds with both controllers\n\nN: the seeds \
+         with both controllers and every stage the claim compares{} (a seed without one is not \
+         counted: {missing}).\n",
+        if a.options.robust_only {
+            ", each a robust result"
+        } else {
+            ""
+        }
     );
     for c in &a.claims {
         let _ = writeln!(
@@ -784,11 +829,16 @@ pub fn markdown(a: &Aggregate, seeds: &[SeedResult], paper: &Paper) -> String {
             if c.missing.is_empty() {
                 String::new()
             } else {
-                format!("; missing a stage: {}", seed_list(&c.missing))
+                format!("; {missing}: {}", seed_list(&c.missing))
             }
         );
     }
-    // Per seed.
+    md
+}
+
+/// The per-seed table: every published result, robust or not, with its notes.
+fn per_seed_markdown(seeds: &[SeedResult], paper: &Paper) -> String {
+    let mut md = String::new();
     md.push_str(
         "\n## Per seed\n\nVelocity (m/s) / step frequency (Hz) / step length (m); \
                  *r*: from the replay summary, not the trace; *fell*, *NESTED FAIL* (attempts), \
@@ -818,6 +868,9 @@ pub fn markdown(a: &Aggregate, seeds: &[SeedResult], paper: &Paper) -> String {
                         }
                         if x.fell {
                             notes.push("fell".into());
+                        }
+                        if x.robust() == Some(false) {
+                            notes.push("not robust".into());
                         }
                         if x.nested_ok == Some(false) {
                             notes.push("NESTED FAIL".into());
@@ -1008,7 +1061,8 @@ fn colour(c: &str, i: usize) -> RGBColor {
 
 /// `fig-seeds-velocity.svg`: one dot per seed, velocity by stage, one colour per controller
 /// (side by side within a stage), over the shaded normal band, the study's values as bars.
-/// A seed whose result fell or failed its nested check is a hollow dot.
+/// A seed whose result fell, failed its nested check or is not robust
+/// ([`SeedStage::robust`]) is a hollow dot.
 pub fn write_velocity_figure(
     path: &Path,
     a: &Aggregate,
@@ -1120,7 +1174,7 @@ pub fn write_velocity_figure(
                         width * 0.6 * (k as f64 / (m - 1) as f64 - 0.5)
                     };
                     let p = (x_of(si, ci) + dx, x.velocity_mps);
-                    if x.fell || x.nested_ok == Some(false) {
+                    if x.fell || x.nested_ok == Some(false) || x.robust() == Some(false) {
                         hollow.push(p);
                     } else {
                         filled.push(p);
@@ -1194,15 +1248,26 @@ pub fn write_velocity_figure(
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct AggregateFiles {
     pub table_md: PathBuf,
+    /// Over the robust results ([`AggregateFiles::aggregate`]).
     pub table_csv: PathBuf,
+    /// Over every published result ([`AggregateFiles::all_results`]).
+    pub all_results_csv: PathBuf,
     pub per_seed_csv: PathBuf,
     pub figure: PathBuf,
+    /// Over the robust results only (issue 26).
     pub aggregate: Aggregate,
+    /// Over every published result, robust or not (for comparison).
+    pub all_results: Aggregate,
 }
 
-/// Writes `table3-seeds.md`, `table3-seeds.csv`, `table3-seeds-per-seed.csv` and
-/// `fig-seeds-velocity.svg` into `out_dir` (each atomically), with the bundled normal ranges,
-/// the stages and claims of `paper`.
+/// The file of Table III over every published result, robust or not (issue 26).
+pub const ALL_RESULTS_CSV: &str = "table3-seeds-all-results.csv";
+
+/// Writes `table3-seeds.md`, `table3-seeds.csv`, [`ALL_RESULTS_CSV`],
+/// `table3-seeds-per-seed.csv` and `fig-seeds-velocity.svg` into `out_dir` (each
+/// atomically), with the bundled normal ranges, the stages and claims of `paper`. Issue 26:
+/// Table III, gains and claims count the robust results only ([`SeedStage::robust`]); the
+/// same over every published result follows them, labelled, for comparison.
 pub fn write_aggregate(
     seeds: &[SeedResult],
     out_dir: &Path,
@@ -1216,25 +1281,47 @@ pub fn write_aggregate(
         });
     }
     let norm = Normative::bundled()?;
-    let a = aggregate(seeds, &norm, opts, paper);
+    let with = |robust_only| AggregateOptions {
+        robust_only,
+        ..opts.clone()
+    };
     std::fs::create_dir_all(out_dir).map_err(crate::error::io_err(out_dir))?;
     let f = AggregateFiles {
         table_md: out_dir.join("table3-seeds.md"),
         table_csv: out_dir.join("table3-seeds.csv"),
+        all_results_csv: out_dir.join(ALL_RESULTS_CSV),
         per_seed_csv: out_dir.join("table3-seeds-per-seed.csv"),
         figure: out_dir.join("fig-seeds-velocity.svg"),
-        aggregate: a,
+        aggregate: aggregate(seeds, &norm, &with(true), paper),
+        all_results: aggregate(seeds, &norm, &with(false), paper),
     };
-    let mut md = markdown(&f.aggregate, seeds, paper);
+    let all: usize = f.all_results.cells.iter().map(|c| c.seeds.len()).sum();
+    let robust: usize = f.aggregate.cells.iter().map(|c| c.seeds.len()).sum();
+    let mut md = String::from("# Table III over seeds\n\n");
     if let Some(w) = &opts.window {
-        let title = "# Table III over seeds\n\n";
-        md = md.replacen(title, &format!("{title}**Window:** {w}\n\n"), 1);
+        let _ = write!(md, "**Window:** {w}\n\n");
     }
+    let _ = write!(
+        md,
+        "**Published results:** robust ones only: **{robust} of {all}** seed-stages. A result \
+         counts when it walks twice its horizon and so do at least {MIN_PERTURBED} of its ±0.1 % \
+         perturbed copies (issue 26: the study's §3.7.4 robustness rule applied to every \
+         published result, velocity steps included); the others are left out of every cell, \
+         gain and claim below (*N seeds* says how many remain). The same over every published \
+         result, robust or not, is the section *All published results* after them, labelled, \
+         for comparison.\n\n{}\n## All published results, robust or not (for comparison \
+         only)\n\nEvery published result counted, as before issue 26's robustness rule; \
+         {ALL_RESULTS_CSV}.\n\n{}",
+        table3_markdown(&f.aggregate, paper, "##"),
+        table3_markdown(&f.all_results, paper, "###")
+    );
+    md.push_str(&per_seed_markdown(seeds, paper));
     md.push_str(&survival_markdown(seeds, paper));
     md.push_str(&robustness_markdown(seeds, paper));
     md.push_str(&nested_markdown(seeds, NESTED_TOLERANCE_MPS, paper));
     crate::error::write_atomic(&f.table_md, md.as_bytes())?;
     crate::error::write_atomic(&f.table_csv, csv(&f.aggregate).as_bytes())?;
+    crate::error::write_atomic(&f.all_results_csv, csv(&f.all_results).as_bytes())?;
     crate::error::write_atomic(&f.per_seed_csv, per_seed_csv(seeds, paper).as_bytes())?;
     write_velocity_figure(&f.figure, &f.aggregate, seeds, paper)?;
     Ok(f)
@@ -1565,6 +1652,111 @@ mod tests {
         );
     }
 
+    /// Issue 26: Table III, gains and claims count robust results only (walks twice the
+    /// horizon, ≥ 16 of 20 perturbed copies walk); every published result, labelled, after
+    /// them. Not robust: a fall at 30 s, 15 of 20 copies, no record at all.
+    #[test]
+    fn only_robust_results_count_and_all_results_are_beside_them() {
+        let mut s = fixture();
+        let walks = Survival {
+            horizon_s: 40.0,
+            duration_s: 40.0,
+            fell: false,
+        };
+        for x in s
+            .iter_mut()
+            .flat_map(|r| r.controllers.values_mut())
+            .flat_map(|c| c.stages.values_mut())
+        {
+            x.survival = Some(walks);
+            x.perturbed = Some([16, 20]);
+        }
+        let ubg = |s: &mut Vec<SeedResult>, seed: usize, st: &str| {
+            s[seed]
+                .controllers
+                .get_mut("UBG")
+                .unwrap()
+                .stages
+                .get_mut(st)
+                .unwrap()
+                .clone()
+        };
+        let set = |s: &mut Vec<SeedResult>, seed: usize, st: &str, f: &dyn Fn(&mut SeedStage)| {
+            f(s[seed]
+                .controllers
+                .get_mut("UBG")
+                .unwrap()
+                .stages
+                .get_mut(st)
+                .unwrap())
+        };
+        set(&mut s, 0, STEP3, &|x| {
+            x.survival = Some(Survival {
+                duration_s: 30.0,
+                fell: true,
+                ..walks
+            })
+        });
+        set(&mut s, 1, STEP3, &|x| x.perturbed = Some([15, 20]));
+        set(&mut s, 2, STEP3, &|x| {
+            x.survival = None;
+            x.perturbed = None
+        });
+        assert_eq!(ubg(&mut s, 0, STEP3).robust(), Some(false));
+        assert_eq!(ubg(&mut s, 1, STEP3).robust(), Some(false));
+        assert_eq!(ubg(&mut s, 2, STEP3).robust(), None);
+        assert_eq!(ubg(&mut s, 0, STEP2).robust(), Some(true));
+        let norm = Normative::bundled().unwrap();
+        let robust = AggregateOptions {
+            robust_only: true,
+            ..Default::default()
+        };
+        let (p, a) = (paper(), aggregate(&s, &norm, &robust, &paper()));
+        let all = aggregate(&s, &norm, &AggregateOptions::default(), &p);
+        assert_eq!(cell(&a, "UBG", STEP3).seeds, [4_u64; 0]);
+        assert_eq!(cell(&all, "UBG", STEP3).seeds, [1, 2, 3]);
+        assert_eq!(cell(&a, "UBG", STEP2).seeds, [1, 2, 3]);
+        let g3 = |a: &Aggregate| {
+            a.gains
+                .iter()
+                .find(|g| g.controller == "UBG" && g.stage == STEP3)
+                .unwrap()
+                .gains
+                .len()
+        };
+        assert_eq!((g3(&a), g3(&all)), (0, 3));
+        // TLU step 1 > UBG step 3: seeds 1–3 counted over all, none over the robust ones.
+        assert_eq!(all.claims[0].n(), 3);
+        assert_eq!((a.claims[0].n(), a.claims[0].missing.len()), (0, 3));
+        let d = tempfile::tempdir().unwrap();
+        let f = write_aggregate(&s, d.path(), &AggregateOptions::default(), &p).unwrap();
+        assert_eq!(f.aggregate, a);
+        assert_eq!(f.all_results, all);
+        let md = std::fs::read_to_string(&f.table_md).unwrap();
+        // 8 + 8 + 6 + 2 seed-stages; the 3 UBG step 3 left out.
+        assert!(
+            md.contains("**Published results:** robust ones only: **21 of 24**"),
+            "{md}"
+        );
+        let at = md.find("## All published results, robust or not").unwrap();
+        assert!(
+            md[..at].contains("no robust result of a stage: 1, 2, 3"),
+            "{md}"
+        );
+        assert!(
+            md[at..].contains("### Velocity gain over the two-step solution"),
+            "{md}"
+        );
+        assert!(
+            md[at..].contains("velocity: **2 of 3** (holds: 1, 3; fails: 2)"),
+            "{md}"
+        );
+        assert!(
+            md.contains("(not robust, NESTED FAIL, 3 attempts, valid)"),
+            "{md}"
+        );
+    }
+
     /// A stage the paper adds is one more row of data: its cells, gains, per-seed column and
     /// figure slot follow without code (issue 29).
     #[test]
@@ -1662,10 +1854,23 @@ mod tests {
         let d = tempfile::tempdir().unwrap();
         let s = fixture();
         let f = write_aggregate(&s, d.path(), &AggregateOptions::default(), &paper()).unwrap();
-        for p in [&f.table_md, &f.table_csv, &f.per_seed_csv, &f.figure] {
+        for p in [
+            &f.table_md,
+            &f.table_csv,
+            &f.all_results_csv,
+            &f.per_seed_csv,
+            &f.figure,
+        ] {
             assert!(p.is_file(), "{}", p.display());
         }
-        let csv = std::fs::read_to_string(&f.table_csv).unwrap();
+        // No result was replayed to twice its horizon: none is robust, so the robust table
+        // has no seed; every published result is in the all-results table.
+        let robust = std::fs::read_to_string(&f.table_csv).unwrap();
+        assert!(
+            robust.contains("UBG,two-step,walking_speed,m/s,0,,,,,,1.0400,"),
+            "{robust}"
+        );
+        let csv = std::fs::read_to_string(&f.all_results_csv).unwrap();
         assert!(
             csv.contains("UBG,two-step,walking_speed,m/s,4,1.0500,0.9000,1.2000,,,1.0400,"),
             "{csv}"

@@ -220,10 +220,12 @@ pub struct Variant {
 /// the fit 2.5 × worse (f 0.79 Hz against 0.87). So 1: a leg silent alone costs 15 fits.
 pub const DECOUPLING_WEIGHT_MIMIC: &str = "1";
 
-/// Weight of the decoupling penalty in the decoupled variant's full stage [-]: 10, the
-/// Periodicity term's weight (a leg silent alone costs what a non-periodic neuron costs;
-/// an elasticity shortfall of 0.1 costs 1, a third of a walking gait's fitness).
-pub const DECOUPLING_WEIGHT_FULL: &str = "10";
+/// Weight of the decoupling penalty in the decoupled variant's full stage [-]: 1, as in
+/// the mimic stage. Evidence (issue 26, same seeds, config and budget): at 10 (the
+/// Periodicity term's weight, chosen by scale) the full stage of seeds 1 and 4 stopped on
+/// `min_progress` at gen ~112 at a falling gait; at 1 both found walking 20 s gaits
+/// (fitness 2.02 / 1.65). The 5-seed comparison is in `models/study/results/decoupled/`.
+pub const DECOUPLING_WEIGHT_FULL: &str = "1";
 
 /// The study's variants. `decoupled`: the TLU built as the study's (issue 26), the
 /// decoupling requirement as a cost in the mimic and full stages and as part of the
@@ -413,7 +415,7 @@ mod tests {
         assert_eq!(o.len(), 1);
         assert!(o[0]
             .to_string()
-            .ends_with("PeriodicityMeasure.decoupling_weight=10"));
+            .ends_with("PeriodicityMeasure.decoupling_weight=1"));
         assert!(stage_overrides(&scenario("tlu-step1"), "step1", v.settings)
             .unwrap()
             .is_empty());
