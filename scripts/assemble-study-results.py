@@ -34,7 +34,7 @@ for d in glob.glob(f'{RES}/seeds/seed-*'):
     for f in os.listdir(d):
         if f.endswith(('.par','.scone')) or f in ('study.json','table3.md','cpg-validity.zml'):
             os.remove(os.path.join(d,f))
-for f in ['table3-seeds.md','table3-seeds.csv','table3-seeds-per-seed.csv','fig-seeds-velocity.svg','mechanism-seeds.md']:
+for f in ['table3-seeds.md','table3-seeds.csv','table3-seeds-all-results.csv','table3-seeds-per-seed.csv','fig-seeds-velocity.svg','mechanism-seeds.md']:
     if os.path.isfile(f'{RUN}/{f}'): shutil.copy(f'{RUN}/{f}', RES)
 if os.path.isdir(f'{RUN}/whole-run'): shutil.copytree(f'{RUN}/whole-run', f'{RES}/whole-run')
 if not VARIANT:

@@ -656,7 +656,8 @@ fn quick_multi_seed_study_reports_the_aggregate() {
     ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
-    let a = &j["aggregate"];
+    // Issue 26: `aggregate` counts the robust results only, `all_results` every one.
+    let a = &j["all_results"];
     assert_eq!(a["seeds"], serde_json::json!([1, 2]));
     // Quick gaits are too short to analyse: every value is the seed's replay summary, and
     // the UBG two-step cell is the median of the two seeds' robustness-stage replays.
@@ -681,6 +682,27 @@ fn quick_multi_seed_study_reports_the_aggregate() {
     let med = cell["velocity"]["median"].as_f64().unwrap();
     assert!((med - 0.5 * (v[0] + v[1])).abs() < 1e-12, "{med} vs {v:?}");
     assert_eq!(cell["seeds"], serde_json::json!([1, 2]));
+    let robust = j["aggregate"]["cells"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["controller"] == "UBG" && c["stage"] == "two-step")
+        .unwrap();
+    let per_seed = std::fs::read_to_string(out.join("table3-seeds.md")).unwrap();
+    let not_robust = per_seed
+        .lines()
+        .filter(|l| l.starts_with("| 1 | UBG |") || l.starts_with("| 2 | UBG |"))
+        .filter(|l| {
+            l.split(" | ")
+                .nth(2)
+                .is_some_and(|c| c.contains("not robust"))
+        })
+        .count();
+    assert_eq!(
+        robust["seeds"].as_array().unwrap().len() + not_robust,
+        2,
+        "{robust} {per_seed}"
+    );
     for c in a["claims"].as_array().unwrap() {
         let n = c["holds"].as_array().unwrap().len() + c["fails"].as_array().unwrap().len();
         assert!(n <= 2, "{c}");

@@ -725,10 +725,10 @@ pub fn report_seeds(a: ReportArgs) -> Result<()> {
         println!("wrote   {}", p.display());
     }
     for (label, a) in [
-        ("robust results", &f.aggregate),
-        ("all results", &f.all_results),
+        ("the robust results", &f.aggregate),
+        ("every published result", &f.all_results),
     ] {
-        println!("claims over the {label}:");
+        println!("claims over {label}:");
         for c in &a.claims {
             println!("  {}: {} of {}", c.text.trim_start(), c.k(), c.n());
         }

@@ -1311,7 +1311,7 @@ pub fn write_aggregate(
          result, robust or not, is the section *All published results* after them, labelled, \
          for comparison.\n\n{}\n## All published results, robust or not (for comparison \
          only)\n\nEvery published result counted, as before issue 26's robustness rule; \
-         {ALL_RESULTS_CSV}.\n\n{}",
+         `{ALL_RESULTS_CSV}`.\n\n{}",
         table3_markdown(&f.aggregate, paper, "##"),
         table3_markdown(&f.all_results, paper, "###")
     );
