@@ -32,7 +32,9 @@ use crate::cpg::CpgController;
 use crate::excitation::Excitations;
 use crate::matsuoka::{half_centre_frequency, half_centre_oscillates, output};
 use crate::par::check_keys;
-use crate::periodicity::{analyse, periodicity, Periodicity, PeriodicitySettings, SignalAnalysis};
+use crate::periodicity::{
+    amplitude_of, analyse, periodicity, Periodicity, PeriodicitySettings, SignalAnalysis,
+};
 use zml::Node;
 
 /// What a simulation records of a CPG while it drives the muscles.
@@ -138,19 +140,39 @@ pub enum Coupling {
     Mediated { via: [String; 2] },
 }
 
-/// A half-centre of the network and Matsuoka's oscillation condition for it.
-#[derive(Clone, Debug, PartialEq)]
+impl Coupling {
+    /// The interneurons (None: direct).
+    pub fn via(&self) -> Option<&[String; 2]> {
+        match self {
+            Coupling::Direct => None,
+            Coupling::Mediated { via } => Some(via),
+        }
+    }
+}
+
+/// A coupling as JSON's `via`: null when direct, else the two interneurons.
+fn serialize_via<S: serde::Serializer>(c: &Coupling, s: S) -> Result<S::Ok, S::Error> {
+    serde::Serialize::serialize(&c.via(), s)
+}
+
+/// A half-centre of the network and Matsuoka's oscillation condition for it. Serialized
+/// (serde, `replay --json`'s `cpg.half_centres`) without the pair means τ_r, τ_a, b.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct HalfCentre {
     /// The two neurons (expanded names, e.g. `HF_r`, `HE_r`).
     pub neurons: [String; 2],
+    #[serde(rename = "via", serialize_with = "serialize_via")]
     pub coupling: Coupling,
     /// The two neurons are of different legs.
     pub interlimb: bool,
     /// Effective mutual inhibition a [-] (module doc).
     pub a: f64,
     /// Pair means of τ_r [s], τ_a [s] and b [-].
+    #[serde(skip)]
     pub tau_r: f64,
+    #[serde(skip)]
     pub tau_a: f64,
+    #[serde(skip)]
     pub b: f64,
     /// Matsuoka's bounds 1 + τ_r/τ_a and 1 + b [-].
     pub lower: f64,
@@ -262,8 +284,9 @@ pub fn rhythm_neurons(cpg: &CpgController) -> Vec<usize> {
     v
 }
 
-/// One neuron in the gait and in the free run.
-#[derive(Clone, Debug, PartialEq)]
+/// One neuron in the gait and in the free run (serde: `replay --json`'s `cpg.neurons`,
+/// without `interneuron`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct NeuronDiagnostics {
     /// Expanded name, e.g. `RGE_r`.
     pub name: String,
@@ -271,6 +294,7 @@ pub struct NeuronDiagnostics {
     pub rhythm: bool,
     /// Neither a half-centre member nor a motor neuron (TLU In-F, In-E): the relay of a
     /// mediated half-centre (issue 26: checked by the rule with `interneurons = 1`).
+    #[serde(skip)]
     pub interneuron: bool,
     /// u and y = max(0, u) in the gait record (after `gait_settle`).
     pub gait: SignalAnalysis,
@@ -280,20 +304,9 @@ pub struct NeuronDiagnostics {
     pub free_output: SignalAnalysis,
 }
 
-/// The size of an oscillation: the mean peak-to-trough amplitude of its cycles, or the
-/// range of the last seconds when no cycle was found [signal unit].
-pub fn amplitude_of(a: &SignalAnalysis) -> f64 {
-    if a.cycles > 0 {
-        a.amplitude
-    } else if a.tail_range.is_finite() {
-        a.tail_range
-    } else {
-        0.0
-    }
-}
-
-/// Which two neurons a phase lag relates.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+/// Which two neurons a phase lag relates (serde: `flexor_extensor`, `left_right`).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
 pub enum LagKind {
     /// `<X>F` and `<X>E` of one leg.
     FlexorExtensor,
@@ -302,13 +315,15 @@ pub enum LagKind {
 }
 
 /// Phase of neuron `b` behind neuron `a` in cycles [0, 1) ([`phase_lag`]).
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct PhaseLag {
     pub kind: LagKind,
     pub a: String,
     pub b: String,
     /// In the gait record and in the free run (None unless both oscillate).
+    #[serde(rename = "gait_cycles")]
     pub gait: Option<f64>,
+    #[serde(rename = "free_cycles")]
     pub free: Option<f64>,
 }
 
@@ -346,23 +361,29 @@ impl Default for DiagnosticsSettings {
     }
 }
 
-/// Everything [`diagnose`] finds.
-#[derive(Clone, Debug, PartialEq)]
+/// Everything [`diagnose`] finds. Serialized (serde) as the fields of `replay --json`'s
+/// `cpg`, without the free run itself.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct CpgDiagnostics {
     pub neurons: Vec<NeuronDiagnostics>,
     pub half_centres: Vec<HalfCentre>,
     pub phase_lags: Vec<PhaseLag>,
     /// The entrained neuron's (H-F / RG-F) frequency in the free run, mean of both legs,
     /// 0 for a leg whose oscillation is not sustained [Hz].
+    #[serde(rename = "free_frequency_hz")]
     pub free_frequency: f64,
     /// The same in the gait record, 0 for a leg without a rhythm [Hz].
+    #[serde(rename = "entrained_frequency_hz")]
     pub entrained_frequency: f64,
     /// Stride frequency of the record (right-leg stance onsets) [Hz].
+    #[serde(rename = "stride_frequency_hz")]
     pub stride_frequency: f64,
+    #[serde(rename = "excitation_shares")]
     pub shares: Vec<ExcitationShare>,
     /// The periodicity measure (§3.7.1) of the free run.
     pub periodicity: Periodicity,
     /// The free run itself: u per neuron per control step.
+    #[serde(skip)]
     pub free_run: Vec<Vec<f64>>,
 }
 
@@ -769,8 +790,8 @@ pub struct Check {
     pub detail: String,
 }
 
-/// The rule's verdict.
-#[derive(Clone, Debug, PartialEq)]
+/// The rule's verdict (serde: `replay --json`'s `cpg.valid` and `cpg.checks`).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Validity {
     pub valid: bool,
     pub checks: Vec<Check>,

@@ -19,9 +19,9 @@
 //! ([`amplitude_of`]). Both after the periodicity measure's transient (§3.7.1 settings).
 
 use crate::cpg::{Basis, CpgController};
-use crate::diagnostics::{amplitude_of, half_centres, rhythm_neurons, Check, DecouplingRule};
+use crate::diagnostics::{half_centres, rhythm_neurons, Check, DecouplingRule};
 use crate::matsuoka::{output, Network};
-use crate::periodicity::{analyse, PeriodicitySettings, SignalAnalysis};
+use crate::periodicity::{amplitude_of, analyse, PeriodicitySettings, SignalAnalysis};
 
 /// Settings of [`measure`].
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -54,7 +54,7 @@ impl Default for MechanismSettings {
 }
 
 /// The free rhythm of one network variant.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
 pub struct FreeRhythm {
     /// f: median frequency of the sustained motor neurons [Hz]; 0 when none oscillates.
     pub frequency_hz: f64,
@@ -65,8 +65,9 @@ pub struct FreeRhythm {
     pub motor_neurons: usize,
 }
 
-/// A layer's tonic-input sensitivity (central differences at ±δ).
-#[derive(Clone, Debug, PartialEq)]
+/// A layer's tonic-input sensitivity (central differences at ±δ). Serialized (serde) with
+/// ∂f/∂s̄0 as `df_ds0_hz`; an infinite `f_change` is written null (JSON has no ∞).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Sensitivity {
     /// Neuron names without side (`RGF RGE`).
     pub neurons: Vec<String>,
@@ -76,6 +77,7 @@ pub struct Sensitivity {
     pub minus: FreeRhythm,
     pub plus: FreeRhythm,
     /// ∂f/∂s̄0 [Hz per unit s0] and ∂A/∂s̄0 [-].
+    #[serde(rename = "df_ds0_hz")]
     pub df_ds0: f64,
     pub da_ds0: f64,
     /// Elasticities: (f₊ − f₋) / (2δ·f₀) and (A₊ − A₋) / (2δ·A₀) [-] (0 when f₀ or A₀ is 0).
@@ -86,7 +88,7 @@ pub struct Sensitivity {
 }
 
 /// One leg's own half-centre with the interlimb weights zeroed.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct LegRhythm {
     /// The half-centre's neurons (`RGF_r`, `RGE_r`), and how they are coupled
     /// (`via In-F/In-E` or `direct`).
@@ -100,7 +102,7 @@ pub struct LegRhythm {
 }
 
 /// One neuron (both legs) in the free runs.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct NeuronRole {
     /// Name without side (`RGF`).
     pub name: String,
@@ -119,8 +121,8 @@ pub struct NeuronRole {
     pub carries_rhythm: bool,
 }
 
-/// Everything [`measure`] finds.
-#[derive(Clone, Debug, PartialEq)]
+/// Everything [`measure`] finds (serde: `replay --json`'s `cpg.mechanism`, field by field).
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Mechanism {
     /// The intact network's rhythm (f₀, A₀).
     pub intact: FreeRhythm,
@@ -129,6 +131,9 @@ pub struct Mechanism {
     /// Per leg (right, left): its own half-centre, interlimb weights zeroed. Empty when the
     /// network has no intra-leg half-centre with the entrained neuron.
     pub legs: Vec<LegRhythm>,
+    /// Each leg's half-centre oscillates without the interlimb weights (`legs` not empty,
+    /// each `oscillates`).
+    pub legs_oscillate: bool,
     /// RG and PF layers (the same neurons for a one-layer network).
     pub rg: Sensitivity,
     pub pf: Sensitivity,
@@ -137,13 +142,6 @@ pub struct Mechanism {
     pub neurons: Vec<NeuronRole>,
     /// The frequency tolerance `carries_rhythm` uses [-] (relative).
     pub frequency_tolerance: f64,
-}
-
-impl Mechanism {
-    /// Each leg's half-centre oscillates without the interlimb weights.
-    pub fn legs_oscillate(&self) -> bool {
-        !self.legs.is_empty() && self.legs.iter().all(|l| l.oscillates)
-    }
 }
 
 /// Name without the `_r`/`_l` suffix.
@@ -386,6 +384,7 @@ pub fn measure(cpg: &CpgController, s: &MechanismSettings, frequency_tolerance: 
     Mechanism {
         intact,
         decoupled: dec,
+        legs_oscillate: !legs.is_empty() && legs.iter().all(|l| l.oscillates),
         legs,
         rg: rg_s,
         pf,
@@ -417,7 +416,7 @@ pub fn decoupling_checks(rule: &DecouplingRule, m: &Mechanism) -> Vec<Check> {
     vec![
         Check {
             name: "decoupling:legs".into(),
-            passed: m.legs_oscillate(),
+            passed: m.legs_oscillate,
             detail: format!(
                 "interlimb weights zeroed: {} (output peak-to-trough; each must oscillate)",
                 if legs.is_empty() {
@@ -507,7 +506,7 @@ mod tests {
         assert!(m.pf.f_elasticity.abs() < 1e-3, "{:?}", m.pf);
         assert!((m.pf.a_elasticity - 1.0).abs() < 0.01, "{:?}", m.pf);
         assert_eq!(m.legs.len(), 2);
-        assert!(m.legs_oscillate(), "{:?}", m.legs);
+        assert!(m.legs_oscillate, "{:?}", m.legs);
         assert_eq!(m.legs[0].neurons, ["HF_r", "HE_r"]);
         // A one-layer network has nothing to decouple.
         assert!(decoupling_checks(&DecouplingRule::default(), &m).is_empty());
@@ -532,7 +531,7 @@ mod tests {
             m.intact
         );
         assert_eq!(m.decoupled.oscillating_motor, 0, "{:?}", m.decoupled);
-        assert!(!m.legs_oscillate());
+        assert!(!m.legs_oscillate);
         assert_eq!(m.legs[0].coupling, "via InF/InE");
         assert!(m.rg.f_elasticity.abs() < 0.02, "{:?}", m.rg);
         let carriers: Vec<&str> = m
@@ -562,7 +561,7 @@ mod tests {
             &format!("{SEEDS}/seed-3/tlu-two-step.par"),
         );
         let m = measure(&cpg, &MechanismSettings::default(), 0.05);
-        assert!(m.legs_oscillate(), "{:?}", m.legs);
+        assert!(m.legs_oscillate, "{:?}", m.legs);
         assert!(m.rg.f_elasticity < -0.1, "{:?}", m.rg);
         assert!(
             m.pf.f_change < 1e-3 && m.pf.a_elasticity > 0.1,

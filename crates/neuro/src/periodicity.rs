@@ -162,6 +162,10 @@ impl Verdict {
 }
 
 /// The analysis of one signal over the window after the transient ([`analyse`]).
+/// Serialized (serde, `replay --json`'s per-neuron analyses) as its summary: the verdict's
+/// name, `amplitude` the size [`amplitude_of`] (not the field: a signal without cycles has
+/// a size), `frequency_hz`, `period_s`, the cycles, the first and last cycle's amplitude,
+/// the tail range and the mean; the change ratios and peak times stay out.
 #[derive(Clone, Debug, PartialEq)]
 pub struct SignalAnalysis {
     pub verdict: Verdict,
@@ -188,6 +192,43 @@ pub struct SignalAnalysis {
     pub mean: f64,
     /// Times of the tracked peaks, one per cycle, from the start of the window [s].
     pub peak_times: Vec<f64>,
+}
+
+/// The size of an oscillation: the mean peak-to-trough amplitude of its cycles, or the
+/// range of the last seconds when no cycle was found [signal unit].
+pub fn amplitude_of(a: &SignalAnalysis) -> f64 {
+    if a.cycles > 0 {
+        a.amplitude
+    } else if a.tail_range.is_finite() {
+        a.tail_range
+    } else {
+        0.0
+    }
+}
+
+/// By its name ([`Verdict::as_str`]).
+impl serde::Serialize for Verdict {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        s.serialize_str(self.as_str())
+    }
+}
+
+/// The summary of the type's doc; by hand, because `amplitude` is computed.
+impl serde::Serialize for SignalAnalysis {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeStruct;
+        let mut m = s.serialize_struct("SignalAnalysis", 9)?;
+        m.serialize_field("verdict", &self.verdict)?;
+        m.serialize_field("amplitude", &amplitude_of(self))?;
+        m.serialize_field("frequency_hz", &self.frequency)?;
+        m.serialize_field("period_s", &self.period)?;
+        m.serialize_field("cycles", &self.cycles)?;
+        m.serialize_field("amplitude_first", &self.amplitude_first)?;
+        m.serialize_field("amplitude_last", &self.amplitude_last)?;
+        m.serialize_field("tail_range", &self.tail_range)?;
+        m.serialize_field("mean", &self.mean)?;
+        m.end()
+    }
 }
 
 impl SignalAnalysis {
@@ -425,20 +466,25 @@ pub fn analyse(signal: &[f64], dt: f64, s: &PeriodicitySettings) -> SignalAnalys
     out
 }
 
-/// Result of [`periodicity`].
-#[derive(Clone, Debug, PartialEq)]
+/// Result of [`periodicity`]. Serialized (serde, `replay --json`'s `cpg.periodicity`) as
+/// the penalty, the count and the frequency; the per-signal lists stay out.
+#[derive(Clone, Debug, PartialEq, serde::Serialize)]
 pub struct Periodicity {
     /// neuron_penalty · non_periodic + frequency_penalty · max(0, min_frequency − frequency) [-]; 0 = pass.
     pub penalty: f64,
     /// Number of non-periodic signals.
     pub non_periodic: usize,
     /// Median frequency of the periodic signals [Hz] (0 when none is periodic).
+    #[serde(rename = "frequency_hz")]
     pub frequency: f64,
     /// Per signal: periodic?
+    #[serde(skip)]
     pub periodic: Vec<bool>,
     /// Per signal: frequency [Hz] of its tracked peaks (0 without two).
+    #[serde(skip)]
     pub frequencies: Vec<f64>,
     /// Per signal: the full analysis.
+    #[serde(skip)]
     pub signals: Vec<SignalAnalysis>,
 }
 

@@ -2,34 +2,50 @@
 //! amplitude and dominant frequency in the gait and in a free run, the phase lags, the free
 //! against the entrained frequency, Matsuoka's oscillation condition per half-centre, each
 //! muscle's excitation shares, whether the entrained CPG was periodic at the switch
-//! (§3.7.3), and the validity rule's verdict. Plain data filled by the simulator (the same
-//! numbers as `replay --json`'s `cpg`); this module knows no physics.
+//! (§3.7.3), and the validity rule's verdict. Plain data read (serde) from `replay
+//! --json`'s `cpg`, the serde form of `sim::cpg::CpgReport`, under its field names; this
+//! module knows no physics.
 
 use crate::error::Result;
 use serde::{Deserialize, Deserializer};
 use std::fmt::Write;
 use std::path::Path;
 
+/// JSON has no NaN (serde_json writes a non-finite number as null): read null back as NaN.
+fn nan_if_null<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+}
+
+/// [`nan_if_null`] for a right / left pair.
+fn nans_if_null<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<[f64; 2], D::Error> {
+    Ok(<[Option<f64>; 2]>::deserialize(d)?.map(|x| x.unwrap_or(f64::NAN)))
+}
+
+/// One signal's analysis (`neuro::SignalAnalysis` as `replay --json` writes it): its
+/// verdict (`periodic`, `silent`, …), amplitude [-] and dominant frequency [Hz].
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct AnalysisCells {
+    pub verdict: String,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub amplitude: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub frequency_hz: f64,
+}
+
 /// One neuron in the gait and in the feedback-free run (membrane state u).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
 pub struct NeuronRow {
     /// Expanded name, e.g. `RGE_r`.
     pub name: String,
     /// A member of a half-centre.
     pub rhythm: bool,
-    /// Verdict of the signal analysis (`periodic`, `damped`, …), amplitude [-] and dominant
-    /// frequency [Hz], in the gait and in the free run.
-    pub gait_verdict: String,
-    pub gait_amplitude: f64,
-    pub gait_frequency_hz: f64,
-    pub free_verdict: String,
-    pub free_amplitude: f64,
-    pub free_frequency_hz: f64,
+    pub gait: AnalysisCells,
+    pub free: AnalysisCells,
 }
 
 /// Phase of `b` behind `a` [cycles], in the gait and in the free run (None unless both
 /// oscillate).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
 pub struct LagRow {
     /// `flexor_extensor` or `left_right`.
     pub kind: String,
@@ -40,24 +56,22 @@ pub struct LagRow {
 }
 
 /// A half-centre and Matsuoka's condition lower < a < upper.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Deserialize)]
 pub struct HalfCentreRow {
     pub neurons: [String; 2],
     /// The interneurons mediating the inhibition (None: direct).
-    pub via: Option<String>,
+    pub via: Option<[String; 2]>,
     pub interlimb: bool,
     /// Effective mutual inhibition and the bounds 1 + τ_r/τ_a and 1 + b [-].
+    #[serde(deserialize_with = "nan_if_null")]
     pub a: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub lower: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub upper: f64,
     pub oscillates: bool,
     /// Describing-function frequency estimate [Hz].
     pub estimate_hz: Option<f64>,
-}
-
-/// JSON has no NaN (serde_json writes a non-finite number as null): read null back as NaN.
-fn nan_if_null<'de, D: Deserializer<'de>>(d: D) -> std::result::Result<f64, D::Error> {
-    Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
 }
 
 /// Share of each path in a muscle's excitation [-]: `neuro::diagnostics::ExcitationShare`
@@ -103,71 +117,92 @@ pub struct SwitchRow {
     pub worst_period_change: Option<f64>,
 }
 
-/// Everything the table shows.
-#[derive(Debug, Clone, PartialEq)]
+/// The periodicity measure (§3.7.1) of the free run: penalty [-], non-periodic signals.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+pub struct PeriodicityCells {
+    #[serde(deserialize_with = "nan_if_null")]
+    pub penalty: f64,
+    pub non_periodic: usize,
+}
+
+/// Everything the table shows: `replay --json`'s `cpg` (serde) and a title.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
 pub struct CpgTable {
+    /// Not in the JSON: the reader names the table.
+    #[serde(skip)]
     pub title: String,
     pub valid: bool,
     pub checks: Vec<CheckRow>,
     /// Free-run, entrained and stride frequency [Hz].
+    #[serde(deserialize_with = "nan_if_null")]
     pub free_frequency_hz: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub entrained_frequency_hz: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub stride_frequency_hz: f64,
-    /// The periodicity measure (§3.7.1) of the free run: penalty [-], non-periodic signals.
-    pub periodicity_penalty: f64,
-    pub non_periodic: usize,
+    pub periodicity: PeriodicityCells,
     pub neurons: Vec<NeuronRow>,
     pub phase_lags: Vec<LagRow>,
     pub half_centres: Vec<HalfCentreRow>,
-    pub shares: Vec<ShareRow>,
+    pub excitation_shares: Vec<ShareRow>,
     /// None without a reflex-to-CPG switch.
     pub switch: Option<SwitchRow>,
     /// The network's mechanism, feedback-free (issue 26); None: not measured.
     pub mechanism: Option<MechanismTable>,
 }
 
-/// The free rhythm of one network variant: f [Hz], A (motor neurons' mean output
-/// peak-to-trough) [-], motor neurons oscillating of all.
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// The free rhythm of one network variant (`neuro::mechanism::FreeRhythm`): f [Hz], A
+/// (motor neurons' mean output peak-to-trough) [-], motor neurons oscillating of all.
+#[derive(Clone, Copy, Debug, PartialEq, Deserialize)]
 pub struct RhythmCells {
+    #[serde(deserialize_with = "nan_if_null")]
     pub frequency_hz: f64,
-    pub amplitude: f64,
-    pub oscillating: usize,
-    pub of: usize,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub motor_amplitude: f64,
+    pub oscillating_motor: usize,
+    pub motor_neurons: usize,
 }
 
-/// One layer's tonic-input sensitivity at ±δ.
-#[derive(Clone, Debug, PartialEq)]
+/// One layer's tonic-input sensitivity at ±δ (`neuro::mechanism::Sensitivity`).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
 pub struct SensitivityRow {
-    /// `RG` or `PF`.
-    pub layer: String,
-    pub neurons: String,
+    /// Neuron names without side.
+    pub neurons: Vec<String>,
+    #[serde(deserialize_with = "nan_if_null")]
     pub mean_s0: f64,
     pub minus: RhythmCells,
     pub plus: RhythmCells,
     /// ∂f/∂s0 [Hz], ∂A/∂s0 [-], and the elasticities of f and A [-].
-    pub df_ds0: f64,
+    #[serde(deserialize_with = "nan_if_null")]
+    pub df_ds0_hz: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub da_ds0: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub f_elasticity: f64,
+    #[serde(deserialize_with = "nan_if_null")]
     pub a_elasticity: f64,
 }
 
-/// One leg's half-centre with the interlimb weights zeroed.
-#[derive(Clone, Debug, PartialEq)]
+/// One leg's half-centre with the interlimb weights zeroed (`neuro::mechanism::LegRhythm`).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
 pub struct LegRow {
-    pub neurons: String,
+    pub neurons: [String; 2],
     pub coupling: String,
+    /// Output peak-to-trough of each [-] and the first one's frequency [Hz].
+    #[serde(deserialize_with = "nans_if_null")]
     pub amplitudes: [f64; 2],
+    #[serde(deserialize_with = "nan_if_null")]
     pub frequency_hz: f64,
     pub oscillates: bool,
 }
 
-/// One neuron (both legs): does it carry the rhythm?
-#[derive(Clone, Debug, PartialEq)]
+/// One neuron (both legs): does it carry the rhythm? (`neuro::mechanism::NeuronRole`)
+#[derive(Clone, Debug, PartialEq, Deserialize)]
 pub struct RoleRow {
     pub name: String,
     pub layer: String,
     /// Output peak-to-trough, right / left [-].
+    #[serde(deserialize_with = "nans_if_null")]
     pub amplitude: [f64; 2],
     pub oscillates: bool,
     pub oscillates_decoupled: bool,
@@ -176,18 +211,24 @@ pub struct RoleRow {
     pub carries_rhythm: bool,
 }
 
-/// The mechanism section (issue 26; `neuro::mechanism`).
-#[derive(Clone, Debug, PartialEq)]
+/// The mechanism section (issue 26; `neuro::Mechanism` as `replay --json` writes it).
+#[derive(Clone, Debug, PartialEq, Deserialize)]
 pub struct MechanismTable {
     pub intact: RhythmCells,
     pub decoupled: RhythmCells,
     pub legs: Vec<LegRow>,
+    /// Each leg's half-centre oscillates alone (`legs` not empty).
+    pub legs_oscillate: bool,
     pub one_layer: bool,
-    /// Relative tonic-input step δ [-].
+    /// Relative tonic-input step δ [-]; not in the JSON: the reader sets it.
+    #[serde(skip)]
     pub drive_step: f64,
-    pub sensitivities: Vec<SensitivityRow>,
+    /// The RG and PF layers (the same neurons for a one-layer network).
+    pub rg: SensitivityRow,
+    pub pf: SensitivityRow,
     pub neurons: Vec<RoleRow>,
     /// Relative change of f that counts as moving it [-].
+    #[serde(deserialize_with = "nan_if_null")]
     pub frequency_tolerance: f64,
 }
 
@@ -195,9 +236,9 @@ fn rhythm_cell(r: &RhythmCells) -> String {
     format!(
         "{} Hz, A {} ({}/{})",
         num(r.frequency_hz),
-        num(r.amplitude),
-        r.oscillating,
-        r.of
+        num(r.motor_amplitude),
+        r.oscillating_motor,
+        r.motor_neurons
     )
 }
 
@@ -247,24 +288,14 @@ pub fn mechanism_seeds_markdown(rows: &[MechanismSeedRow]) -> String {
         if v.is_empty() {
             continue;
         }
-        let alone = v
-            .iter()
-            .filter(|r| {
-                r.mechanism.legs.iter().all(|l| l.oscillates) && !r.mechanism.legs.is_empty()
-            })
-            .count();
+        let alone = v.iter().filter(|r| r.mechanism.legs_oscillate).count();
         let silent = v
             .iter()
-            .filter(|r| r.mechanism.decoupled.oscillating == 0)
+            .filter(|r| r.mechanism.decoupled.oscillating_motor == 0)
             .count();
         let rg_up = v
             .iter()
-            .filter(|r| {
-                r.mechanism
-                    .sensitivities
-                    .first()
-                    .is_some_and(|s| s.f_elasticity >= 0.1)
-            })
+            .filter(|r| r.mechanism.rg.f_elasticity >= 0.1)
             .count();
         let valid = v.iter().filter(|r| r.valid).count();
         let _ = writeln!(
@@ -292,7 +323,6 @@ pub fn mechanism_seeds_markdown(rows: &[MechanismSeedRow]) -> String {
             ],
             v.iter().map(|r| {
                 let t = &r.mechanism;
-                let s = |i: usize| t.sensitivities.get(i);
                 let carriers: Vec<&str> = t
                     .neurons
                     .iter()
@@ -303,13 +333,13 @@ pub fn mechanism_seeds_markdown(rows: &[MechanismSeedRow]) -> String {
                     cell(&r.stage),
                     r.seed.to_string(),
                     num(t.intact.frequency_hz),
-                    num(t.intact.amplitude),
+                    num(t.intact.motor_amplitude),
                     legs_alone(t),
                     num(t.decoupled.frequency_hz),
-                    s(0).map_or("—".into(), |x| num(x.df_ds0)),
-                    s(0).map_or("—".into(), |x| num(x.da_ds0)),
-                    s(1).map_or("—".into(), |x| num(x.df_ds0)),
-                    s(1).map_or("—".into(), |x| num(x.da_ds0)),
+                    num(t.rg.df_ds0_hz),
+                    num(t.rg.da_ds0),
+                    num(t.pf.df_ds0_hz),
+                    num(t.pf.da_ds0),
                     if carriers.is_empty() {
                         "none".into()
                     } else {
@@ -356,7 +386,7 @@ fn mechanism_markdown(m: &mut String, t: &MechanismTable) {
         ],
         t.legs.iter().map(|l| {
             vec![
-                cell(&l.neurons),
+                cell(&l.neurons.join(" / ")),
                 cell(&l.coupling),
                 format!("{} / {}", num(l.amplitudes[0]), num(l.amplitudes[1])),
                 num(l.frequency_hz),
@@ -382,14 +412,14 @@ fn mechanism_markdown(m: &mut String, t: &MechanismTable) {
             "f elasticity",
             "A elasticity",
         ],
-        t.sensitivities.iter().map(|s| {
+        [("RG", &t.rg), ("PF", &t.pf)].map(|(layer, s)| {
             vec![
-                cell(&s.layer),
-                cell(&s.neurons),
+                layer.into(),
+                cell(&s.neurons.join(" ")),
                 num(s.mean_s0),
                 rhythm_cell(&s.minus),
                 rhythm_cell(&s.plus),
-                num(s.df_ds0),
+                num(s.df_ds0_hz),
                 num(s.da_ds0),
                 num(s.f_elasticity),
                 num(s.a_elasticity),
@@ -509,8 +539,8 @@ pub fn cpg_markdown(t: &CpgTable) -> String {
             num(t.free_frequency_hz),
             num(t.entrained_frequency_hz),
             num(t.stride_frequency_hz),
-            num(t.periodicity_penalty),
-            t.non_periodic.to_string(),
+            num(t.periodicity.penalty),
+            t.periodicity.non_periodic.to_string(),
         ]],
     );
     m.push_str("\n## Switch (§3.7.3)\n\n");
@@ -566,12 +596,12 @@ pub fn cpg_markdown(t: &CpgTable) -> String {
             vec![
                 cell(&n.name),
                 yes(n.rhythm).into(),
-                cell(&n.gait_verdict),
-                num(n.gait_amplitude),
-                num(n.gait_frequency_hz),
-                cell(&n.free_verdict),
-                num(n.free_amplitude),
-                num(n.free_frequency_hz),
+                cell(&n.gait.verdict),
+                num(n.gait.amplitude),
+                num(n.gait.frequency_hz),
+                cell(&n.free.verdict),
+                num(n.free.amplitude),
+                num(n.free.frequency_hz),
             ]
         }),
     );
@@ -605,7 +635,9 @@ pub fn cpg_markdown(t: &CpgTable) -> String {
         t.half_centres.iter().map(|h| {
             vec![
                 format!("{} ↔ {}", cell(&h.neurons[0]), cell(&h.neurons[1])),
-                h.via.as_deref().map_or("direct".into(), cell),
+                h.via
+                    .as_ref()
+                    .map_or("direct".into(), |v| cell(&v.join(", "))),
                 yes(h.interlimb).into(),
                 num(h.a),
                 num(h.lower),
@@ -619,7 +651,7 @@ pub fn cpg_markdown(t: &CpgTable) -> String {
     table(
         &mut m,
         &["Muscle", "CPG", "Reflex", "Vestibular"],
-        t.shares.iter().map(|s| {
+        t.excitation_shares.iter().map(|s| {
             vec![
                 cell(&s.muscle),
                 num(s.cpg),
@@ -662,17 +694,23 @@ mod tests {
             free_frequency_hz: 2.3,
             entrained_frequency_hz: 0.7869,
             stride_frequency_hz: 0.7866,
-            periodicity_penalty: 0.0,
-            non_periodic: 0,
+            periodicity: PeriodicityCells {
+                penalty: 0.0,
+                non_periodic: 0,
+            },
             neurons: vec![NeuronRow {
                 name: "RGE_r".into(),
                 rhythm: true,
-                gait_verdict: "flat".into(),
-                gait_amplitude: 1.2e-6,
-                gait_frequency_hz: 0.0,
-                free_verdict: "damped".into(),
-                free_amplitude: 5.5e-3,
-                free_frequency_hz: 2.3,
+                gait: AnalysisCells {
+                    verdict: "flat".into(),
+                    amplitude: 1.2e-6,
+                    frequency_hz: 0.0,
+                },
+                free: AnalysisCells {
+                    verdict: "damped".into(),
+                    amplitude: 5.5e-3,
+                    frequency_hz: 2.3,
+                },
             }],
             phase_lags: vec![LagRow {
                 kind: "left_right".into(),
@@ -691,7 +729,7 @@ mod tests {
                 oscillates: false,
                 estimate_hz: None,
             }],
-            shares: vec![ShareRow {
+            excitation_shares: vec![ShareRow {
                 muscle: "soleus_r".into(),
                 cpg: 0.25,
                 reflex: 0.7,

@@ -6,12 +6,11 @@
 use crate::error::Result;
 use crate::objective::{Evaluation, SimulationObjective};
 use crate::observer::{Frame, Observer};
-use neuro::diagnostics::{amplitude_of, LagKind};
 use neuro::{
     CpgDiagnostics, CpgRecord, DiagnosticsSettings, GaitOutcome, Mechanism, MechanismSettings,
     Validity, ValidityRule,
 };
-use serde_json::{json, Value};
+use serde_json::Value;
 
 /// Was the entrained CPG periodic at the switch (§3.7.3, issue 18)? The criterion of
 /// `switch = periodic` (`neuro::PoincareSection`: the state at successive right-leg stance
@@ -165,18 +164,33 @@ impl Observer for Tee<'_> {
     }
 }
 
-/// A CPG solution's diagnostics and verdict.
-#[derive(Clone, Debug)]
+/// A CPG solution's diagnostics and verdict. Serialized (serde, [`cpg_json`]) as one
+/// object: `valid` and `checks` (the verdict), `cpg_drives_from_s` (the record's first
+/// time [s], null for an empty record), the diagnostics' fields (`neuro::CpgDiagnostics`),
+/// `switch` and `mechanism`; the record itself and the rule stay out.
+#[derive(Clone, Debug, serde::Serialize)]
 pub struct CpgReport {
+    #[serde(rename = "cpg_drives_from_s", serialize_with = "serialize_start")]
     pub record: CpgRecord,
+    #[serde(flatten)]
     pub diagnostics: CpgDiagnostics,
+    #[serde(flatten)]
     pub validity: Validity,
     /// The rule applied.
+    #[serde(skip)]
     pub rule: ValidityRule,
     /// Whether the entrained CPG was periodic at the switch (None without a switch).
     pub switch: Option<SwitchCheck>,
     /// The network's mechanism, feedback-free (issue 26; `neuro::mechanism`).
     pub mechanism: Mechanism,
+}
+
+/// A record as the time the CPG first drove [s] (None when empty).
+fn serialize_start<S: serde::Serializer>(
+    r: &CpgRecord,
+    s: S,
+) -> std::result::Result<S::Ok, S::Error> {
+    serde::Serialize::serialize(&r.t.first(), s)
 }
 
 impl CpgReport {
@@ -251,153 +265,21 @@ impl SimulationObjective {
     }
 }
 
-fn analysis_json(a: &neuro::SignalAnalysis) -> Value {
-    json!({
-        "verdict": a.verdict.as_str(),
-        "amplitude": amplitude_of(a),
-        "frequency_hz": a.frequency,
-        "period_s": a.period,
-        "cycles": a.cycles,
-        "amplitude_first": a.amplitude_first,
-        "amplitude_last": a.amplitude_last,
-        "tail_range": a.tail_range,
-        "mean": a.mean,
-    })
-}
-
-/// The report as JSON: `valid`, `checks`, `free_frequency_hz`, `entrained_frequency_hz`,
-/// `stride_frequency_hz`, `periodicity`, per neuron `gait` / `free` analyses of u and of
-/// the output y, `phase_lags`, `half_centres`, `excitation_shares`, and `switch` (null
-/// without a SwitchController). `checks`, `excitation_shares` and `switch` are the records
-/// themselves (serde: `neuro::diagnostics::{Check, ExcitationShare}`, [`SwitchCheck`]).
+/// The report as the JSON of `replay --json`'s `cpg` and `study.json`: its serde form
+/// ([`CpgReport`]: `valid`, `checks`, `cpg_drives_from_s`, `free_frequency_hz`,
+/// `entrained_frequency_hz`, `stride_frequency_hz`, `periodicity`, per neuron its `gait` /
+/// `free` analyses of u and of the output y, `phase_lags`, `half_centres`,
+/// `excitation_shares`, `switch` (null without a SwitchController) and `mechanism`).
 pub fn cpg_json(r: &CpgReport) -> Value {
-    let d = &r.diagnostics;
-    let neurons: Vec<Value> = d
-        .neurons
-        .iter()
-        .map(|n| {
-            json!({
-                "name": n.name,
-                "rhythm": n.rhythm,
-                "gait": analysis_json(&n.gait),
-                "gait_output": analysis_json(&n.gait_output),
-                "free": analysis_json(&n.free),
-                "free_output": analysis_json(&n.free_output),
-            })
-        })
-        .collect();
-    let lags: Vec<Value> = d
-        .phase_lags
-        .iter()
-        .map(|l| {
-            json!({
-                "kind": match l.kind { LagKind::FlexorExtensor => "flexor_extensor", LagKind::LeftRight => "left_right" },
-                "a": l.a, "b": l.b, "gait_cycles": l.gait, "free_cycles": l.free,
-            })
-        })
-        .collect();
-    let hcs: Vec<Value> = d
-        .half_centres
-        .iter()
-        .map(|h| {
-            json!({
-                "neurons": h.neurons,
-                "via": match &h.coupling { neuro::diagnostics::Coupling::Direct => Value::Null, neuro::diagnostics::Coupling::Mediated { via } => json!(via) },
-                "interlimb": h.interlimb,
-                "a": h.a, "lower": h.lower, "upper": h.upper,
-                "oscillates": h.oscillates, "exact": h.exact,
-                "estimate_hz": h.estimate_hz, "recruitment": h.recruitment,
-            })
-        })
-        .collect();
-    json!({
-        "valid": r.validity.valid,
-        "checks": r.validity.checks,
-        "cpg_drives_from_s": r.record.t.first(),
-        "free_frequency_hz": d.free_frequency,
-        "entrained_frequency_hz": d.entrained_frequency,
-        "stride_frequency_hz": d.stride_frequency,
-        "periodicity": {
-            "penalty": d.periodicity.penalty,
-            "non_periodic": d.periodicity.non_periodic,
-            "frequency_hz": d.periodicity.frequency,
-        },
-        "neurons": neurons,
-        "phase_lags": lags,
-        "half_centres": hcs,
-        "excitation_shares": d.shares,
-        "switch": r.switch,
-        "mechanism": mechanism_json(&r.mechanism),
-    })
-}
-
-fn rhythm_json(r: &neuro::mechanism::FreeRhythm) -> Value {
-    json!({
-        "frequency_hz": r.frequency_hz,
-        "motor_amplitude": r.motor_amplitude,
-        "oscillating_motor": r.oscillating_motor,
-        "motor_neurons": r.motor_neurons,
-    })
-}
-
-fn sensitivity_json(s: &neuro::mechanism::Sensitivity) -> Value {
-    json!({
-        "neurons": s.neurons,
-        "mean_s0": s.mean_s0,
-        "minus": rhythm_json(&s.minus),
-        "plus": rhythm_json(&s.plus),
-        "df_ds0_hz": s.df_ds0,
-        "da_ds0": s.da_ds0,
-        "f_elasticity": s.f_elasticity,
-        "a_elasticity": s.a_elasticity,
-        "f_change": if s.f_change.is_finite() { json!(s.f_change) } else { Value::Null },
-    })
-}
-
-/// [`Mechanism`] as JSON (issue 26): `intact` and `decoupled` (interlimb weights zeroed)
-/// rhythms, per leg its own half-centre without the interlimb weights (`legs`,
-/// `legs_oscillate`), the RG and PF layers' tonic-input sensitivities (`rg`, `pf`:
-/// ∂f/∂s0 [Hz], ∂A/∂s0, elasticities, at ±20 %), `one_layer`, and per neuron whether it
-/// oscillates and carries the rhythm (`neurons`).
-pub fn mechanism_json(m: &Mechanism) -> Value {
-    let legs: Vec<Value> = m
-        .legs
-        .iter()
-        .map(|l| {
-            json!({
-                "neurons": l.neurons, "coupling": l.coupling, "amplitudes": l.amplitudes,
-                "frequency_hz": l.frequency_hz, "oscillates": l.oscillates,
-            })
-        })
-        .collect();
-    let neurons: Vec<Value> = m
-        .neurons
-        .iter()
-        .map(|n| {
-            json!({
-                "name": n.name, "layer": n.layer, "amplitude": n.amplitude,
-                "oscillates": n.oscillates, "oscillates_decoupled": n.oscillates_decoupled,
-                "silenced": rhythm_json(&n.silenced), "carries_rhythm": n.carries_rhythm,
-            })
-        })
-        .collect();
-    json!({
-        "intact": rhythm_json(&m.intact),
-        "decoupled": rhythm_json(&m.decoupled),
-        "legs": legs,
-        "legs_oscillate": m.legs_oscillate(),
-        "one_layer": m.one_layer,
-        "rg": sensitivity_json(&m.rg),
-        "pf": sensitivity_json(&m.pf),
-        "frequency_tolerance": m.frequency_tolerance,
-        "neurons": neurons,
-    })
+    serde_json::to_value(r).expect("plain data")
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::{Override, Scenario};
+    use neuro::periodicity::amplitude_of;
+    use serde_json::json;
     use std::path::{Path, PathBuf};
 
     fn study() -> PathBuf {
@@ -426,7 +308,7 @@ mod tests {
             .values_for(&o.space);
         let (_, r) = o.cpg_report(&v, &ValidityRule::default(), None).unwrap();
         let r = r.expect("the TLU drives from the switch on");
-        // The serde form is the JSON that was written by hand before (issue 29).
+        assert_json_form(&r);
         let s = r.switch.as_ref().unwrap();
         assert_eq!(
             cpg_json(&r)["switch"],
@@ -453,6 +335,150 @@ mod tests {
             json!({ "muscle": m.muscle, "cpg": m.cpg, "reflex": m.reflex, "vestibular": m.vestibular })
         );
         r.switch.unwrap()
+    }
+
+    /// The sorted keys of a JSON object.
+    fn keys(v: &Value) -> Vec<&str> {
+        let mut k: Vec<&str> = v.as_object().unwrap().keys().map(String::as_str).collect();
+        k.sort_unstable();
+        k
+    }
+
+    /// The serde form is the JSON that `replay --json` wrote by hand before (issue 29): the
+    /// same keys, and the renamed, computed and mapped values.
+    fn assert_json_form(r: &CpgReport) {
+        let (j, d, m) = (cpg_json(r), &r.diagnostics, &r.mechanism);
+        let mut top = vec![
+            "valid",
+            "checks",
+            "cpg_drives_from_s",
+            "free_frequency_hz",
+            "entrained_frequency_hz",
+            "stride_frequency_hz",
+            "periodicity",
+            "neurons",
+            "phase_lags",
+            "half_centres",
+            "excitation_shares",
+            "switch",
+            "mechanism",
+        ];
+        top.sort_unstable();
+        assert_eq!(keys(&j), top);
+        assert_eq!(j["cpg_drives_from_s"], json!(r.record.t.first()));
+        assert_eq!(j["stride_frequency_hz"], json!(d.stride_frequency));
+        assert_eq!(
+            j["periodicity"],
+            json!({ "penalty": d.periodicity.penalty, "non_periodic": d.periodicity.non_periodic,
+                    "frequency_hz": d.periodicity.frequency })
+        );
+        let analysis = |a: &neuro::SignalAnalysis| {
+            json!({
+                "verdict": a.verdict.as_str(), "amplitude": amplitude_of(a),
+                "frequency_hz": a.frequency, "period_s": a.period, "cycles": a.cycles,
+                "amplitude_first": a.amplitude_first, "amplitude_last": a.amplitude_last,
+                "tail_range": a.tail_range, "mean": a.mean,
+            })
+        };
+        assert_eq!(j["neurons"].as_array().unwrap().len(), d.neurons.len());
+        for (n, v) in d.neurons.iter().zip(j["neurons"].as_array().unwrap()) {
+            assert_eq!(
+                keys(v),
+                [
+                    "free",
+                    "free_output",
+                    "gait",
+                    "gait_output",
+                    "name",
+                    "rhythm"
+                ]
+            );
+            assert_eq!(
+                (&v["name"], &v["rhythm"]),
+                (&json!(n.name), &json!(n.rhythm))
+            );
+            assert_eq!(v["gait"], analysis(&n.gait));
+            assert_eq!(v["free_output"], analysis(&n.free_output));
+        }
+        for (l, v) in d.phase_lags.iter().zip(j["phase_lags"].as_array().unwrap()) {
+            let kind = match l.kind {
+                neuro::diagnostics::LagKind::FlexorExtensor => "flexor_extensor",
+                neuro::diagnostics::LagKind::LeftRight => "left_right",
+            };
+            assert_eq!(
+                *v,
+                json!({ "kind": kind, "a": l.a, "b": l.b, "gait_cycles": l.gait, "free_cycles": l.free })
+            );
+        }
+        let hcs = j["half_centres"].as_array().unwrap();
+        assert!(
+            hcs.iter().any(|h| h["via"].is_array()),
+            "the TLU's mediated half-centres"
+        );
+        for (h, v) in d.half_centres.iter().zip(hcs) {
+            let via = match &h.coupling {
+                neuro::diagnostics::Coupling::Direct => Value::Null,
+                neuro::diagnostics::Coupling::Mediated { via } => json!(via),
+            };
+            assert_eq!(
+                *v,
+                json!({
+                    "neurons": h.neurons, "via": via, "interlimb": h.interlimb, "a": h.a,
+                    "lower": h.lower, "upper": h.upper, "oscillates": h.oscillates,
+                    "exact": h.exact, "estimate_hz": h.estimate_hz, "recruitment": h.recruitment,
+                })
+            );
+        }
+        let mj = &j["mechanism"];
+        assert_eq!(
+            keys(mj),
+            [
+                "decoupled",
+                "frequency_tolerance",
+                "intact",
+                "legs",
+                "legs_oscillate",
+                "neurons",
+                "one_layer",
+                "pf",
+                "rg"
+            ]
+        );
+        assert_eq!(
+            mj["legs_oscillate"],
+            json!(!m.legs.is_empty() && m.legs.iter().all(|l| l.oscillates))
+        );
+        let rhythm = |f: &neuro::mechanism::FreeRhythm| {
+            json!({ "frequency_hz": f.frequency_hz, "motor_amplitude": f.motor_amplitude,
+                    "oscillating_motor": f.oscillating_motor, "motor_neurons": f.motor_neurons })
+        };
+        assert_eq!(mj["intact"], rhythm(&m.intact));
+        let s = &m.pf;
+        assert_eq!(
+            mj["pf"],
+            json!({
+                "neurons": s.neurons, "mean_s0": s.mean_s0, "minus": rhythm(&s.minus),
+                "plus": rhythm(&s.plus), "df_ds0_hz": s.df_ds0, "da_ds0": s.da_ds0,
+                "f_elasticity": s.f_elasticity, "a_elasticity": s.a_elasticity,
+                "f_change": s.f_change,
+            })
+        );
+        let (l, n) = (&m.legs[0], &m.neurons[0]);
+        assert_eq!(
+            mj["legs"][0],
+            json!({ "neurons": l.neurons, "coupling": l.coupling, "amplitudes": l.amplitudes,
+                    "frequency_hz": l.frequency_hz, "oscillates": l.oscillates })
+        );
+        assert_eq!(
+            mj["neurons"][0],
+            json!({ "name": n.name, "layer": n.layer, "amplitude": n.amplitude,
+                    "oscillates": n.oscillates, "oscillates_decoupled": n.oscillates_decoupled,
+                    "silenced": rhythm(&n.silenced), "carries_rhythm": n.carries_rhythm })
+        );
+        // JSON has no ∞: a rhythm that starts from f₀ = 0 has its change written null.
+        let mut inf = r.clone();
+        inf.mechanism.rg.f_change = f64::INFINITY;
+        assert_eq!(cpg_json(&inf)["mechanism"]["rg"]["f_change"], Value::Null);
     }
 
     #[test]

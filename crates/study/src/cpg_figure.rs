@@ -112,70 +112,13 @@ fn figure_of(
     })
 }
 
-/// The diagnostics table of a CPG result ([`report::cpg_table`]), with the numbers of
-/// `replay --json`'s `cpg` ([`sim::cpg::cpg_json`]).
+/// The diagnostics table of a CPG result ([`report::cpg_table`]): `replay --json`'s
+/// `cpg` ([`sim::cpg::cpg_json`]) read back, and the table's title.
 pub fn cpg_table_of(r: &CpgReport, title: &str) -> CpgTable {
-    use neuro::diagnostics::{amplitude_of, Coupling, LagKind};
-    use report::cpg_table::*;
-    let d = &r.diagnostics;
     CpgTable {
         title: title.to_string(),
-        valid: r.validity.valid,
-        checks: read_back(&r.validity.checks),
-        free_frequency_hz: d.free_frequency,
-        entrained_frequency_hz: d.entrained_frequency,
-        stride_frequency_hz: d.stride_frequency,
-        periodicity_penalty: d.periodicity.penalty,
-        non_periodic: d.periodicity.non_periodic,
-        neurons: d
-            .neurons
-            .iter()
-            .map(|n| NeuronRow {
-                name: n.name.clone(),
-                rhythm: n.rhythm,
-                gait_verdict: n.gait.verdict.as_str().to_string(),
-                gait_amplitude: amplitude_of(&n.gait),
-                gait_frequency_hz: n.gait.frequency,
-                free_verdict: n.free.verdict.as_str().to_string(),
-                free_amplitude: amplitude_of(&n.free),
-                free_frequency_hz: n.free.frequency,
-            })
-            .collect(),
-        phase_lags: d
-            .phase_lags
-            .iter()
-            .map(|l| LagRow {
-                kind: match l.kind {
-                    LagKind::FlexorExtensor => "flexor_extensor",
-                    LagKind::LeftRight => "left_right",
-                }
-                .to_string(),
-                a: l.a.clone(),
-                b: l.b.clone(),
-                gait_cycles: l.gait,
-                free_cycles: l.free,
-            })
-            .collect(),
-        half_centres: d
-            .half_centres
-            .iter()
-            .map(|h| HalfCentreRow {
-                neurons: h.neurons.clone(),
-                via: match &h.coupling {
-                    Coupling::Direct => None,
-                    Coupling::Mediated { via } => Some(via.join(", ")),
-                },
-                interlimb: h.interlimb,
-                a: h.a,
-                lower: h.lower,
-                upper: h.upper,
-                oscillates: h.oscillates,
-                estimate_hz: h.estimate_hz,
-            })
-            .collect(),
-        shares: read_back(&d.shares),
-        switch: read_back(&r.switch),
         mechanism: Some(mechanism_table(&r.mechanism)),
+        ..read_back(r)
     }
 }
 
@@ -189,57 +132,12 @@ fn read_back<T: serde::de::DeserializeOwned>(record: &impl serde::Serialize) -> 
         .expect("report reads the record sim and neuro serialize")
 }
 
-/// The report's mechanism section of a measured mechanism (issue 26).
+/// The report's mechanism section of a measured mechanism (issue 26), with the tonic-input
+/// step the mechanism was measured at (`neuro::MechanismSettings`, not in the record).
 pub fn mechanism_table(m: &neuro::Mechanism) -> report::cpg_table::MechanismTable {
-    use report::cpg_table::*;
-    let cells = |r: &neuro::mechanism::FreeRhythm| RhythmCells {
-        frequency_hz: r.frequency_hz,
-        amplitude: r.motor_amplitude,
-        oscillating: r.oscillating_motor,
-        of: r.motor_neurons,
-    };
-    let sens = |layer: &str, s: &neuro::mechanism::Sensitivity| SensitivityRow {
-        layer: layer.into(),
-        neurons: s.neurons.join(" "),
-        mean_s0: s.mean_s0,
-        minus: cells(&s.minus),
-        plus: cells(&s.plus),
-        df_ds0: s.df_ds0,
-        da_ds0: s.da_ds0,
-        f_elasticity: s.f_elasticity,
-        a_elasticity: s.a_elasticity,
-    };
-    MechanismTable {
-        intact: cells(&m.intact),
-        decoupled: cells(&m.decoupled),
-        legs: m
-            .legs
-            .iter()
-            .map(|l| LegRow {
-                neurons: l.neurons.join(" / "),
-                coupling: l.coupling.clone(),
-                amplitudes: l.amplitudes,
-                frequency_hz: l.frequency_hz,
-                oscillates: l.oscillates,
-            })
-            .collect(),
-        one_layer: m.one_layer,
+    report::cpg_table::MechanismTable {
         drive_step: neuro::MechanismSettings::default().drive_step,
-        sensitivities: vec![sens("RG", &m.rg), sens("PF", &m.pf)],
-        neurons: m
-            .neurons
-            .iter()
-            .map(|n| RoleRow {
-                name: n.name.clone(),
-                layer: n.layer.into(),
-                amplitude: n.amplitude,
-                oscillates: n.oscillates,
-                oscillates_decoupled: n.oscillates_decoupled,
-                silenced: cells(&n.silenced),
-                carries_rhythm: n.carries_rhythm,
-            })
-            .collect(),
-        frequency_tolerance: m.frequency_tolerance,
+        ..read_back(m)
     }
 }
 
@@ -380,5 +278,47 @@ mod tests {
             num(&sw["worst_period_change"])
         );
         assert!(md.contains(&row), "{row} not in\n{md}");
+        // The mechanism section: both layers' sensitivities and each leg alone.
+        let mech = &j["mechanism"];
+        let names = |v: &serde_json::Value, sep: &str| {
+            let v: Vec<&str> = v
+                .as_array()
+                .unwrap()
+                .iter()
+                .map(|n| n.as_str().unwrap())
+                .collect();
+            v.join(sep)
+        };
+        for layer in ["RG", "PF"] {
+            let s = &mech[layer.to_ascii_lowercase()];
+            let row = format!(
+                "| {layer} | {} | {} |",
+                names(&s["neurons"], " "),
+                num(&s["mean_s0"])
+            );
+            assert!(md.contains(&row), "{row} not in\n{md}");
+            let row = format!(
+                "| {} | {} | {} | {} |",
+                num(&s["df_ds0_hz"]),
+                num(&s["da_ds0"]),
+                num(&s["f_elasticity"]),
+                num(&s["a_elasticity"])
+            );
+            assert!(md.contains(&row), "{row} not in\n{md}");
+        }
+        let legs = mech["legs"].as_array().unwrap();
+        assert_eq!(legs.len(), 2, "the TLU's two legs");
+        for l in legs {
+            let row = format!(
+                "| {} | {} | {} / {} | {} | {} |",
+                names(&l["neurons"], " / "),
+                l["coupling"].as_str().unwrap(),
+                num(&l["amplitudes"][0]),
+                num(&l["amplitudes"][1]),
+                num(&l["frequency_hz"]),
+                yes(&l["oscillates"])
+            );
+            assert!(md.contains(&row), "{row} not in\n{md}");
+        }
     }
 }
