@@ -2,7 +2,8 @@
 # Builds the real SCONE (sconelib + sconeopensim4 + sconecmd) against the real OpenSim 4.6, so
 # cpg-walk's OpenSim mode can be measured against SCONE's own engine (issue 30, docs/status/i30-scone.md).
 #
-# NOT run by CI: it compiles ~200 C++ files (about 30-40 min on 2 cores) and needs the sources below.
+# NOT run by CI: it compiles ~200 C++ files (56 min here at nice 5 on 2 cores shared with other
+# builds, 03:11-04:07 UTC 2026-12-25) and needs the sources below.
 #
 # Sources, pinned (each from a local bare mirror when present, else from GitHub):
 #   SCONE      tgeijten/scone-core 6a315db7 (V 2.4.4-RC-5), submodules xo 40de7742, spot 3bd1d7c1
@@ -64,9 +65,10 @@ export_tree opensim-org/opensim-core "$OPENSIM_REF" src/opensim OpenSim Vendors/
 export_tree simbody/simbody "$SIMBODY_REF" src/simbody SimTKcommon SimTKmath Simbody
 spdlog_git=$(repo gabime/spdlog)
 if ! git --git-dir="$spdlog_git" rev-parse -q --verify "$SPDLOG_REF^{commit}" >/dev/null; then
-    # The local spdlog mirror predates v1.15 (fmt 11). Its newest commit (fmt 10.2) differs from
-    # v1.15.3 in the one header OpenSim's Logger.h names, fmt/bundled/base.h (fmt 11 split core.h);
-    # the shim below maps it. Only inline logging templates in OpenSim headers see this.
+    # The local spdlog mirror predates v1.15 (fmt 11): its bundled fmt has no base.h (fmt 11 split
+    # core.h), which OpenSim's Logger.h names; the shim below maps it. Only the inline logging
+    # templates in OpenSim's headers use these headers, and the version script below keeps their
+    # copies inside libsconeopensim4.so, away from the wheel's spdlog.
     echo "note: spdlog $SPDLOG_REF not in $spdlog_git; using its HEAD with a base.h shim" >&2
     SPDLOG_REF=HEAD
 fi
@@ -90,6 +92,21 @@ for f in src/scone/src/sconelib/sconeopensim4/*.cpp; do
     grep -q "^#include <OpenSim/OpenSim.h> // build-scone" "$f" \
         || sed -i '1i #include <OpenSim/OpenSim.h> // build-scone-opensim.sh: MSVC builds get it as the precompiled header' "$f"
 done
+
+# libsconeopensim4.so exports only scone:: names. Left at GCC's default it also exports its copies
+# of every inline OpenSim/spdlog function and the STB_GNU_UNIQUE statics in OpenSim's inline
+# getClassName() (`OpenSim::Coordinate::getClassName()::name`); loaded before libosimCommon, those
+# copies interpose on the wheel's own: OpenSim's type registration then logs "Object.registerType:
+# no type name has been set", the model fails to load (CoordinateLimitForce: Invalid coordinate),
+# and with spdlog headers other than the wheel's (v1.15.3) the log call itself segfaults.
+cat > src/scone/src/sconelib/sconeopensim4/sconeopensim4.map <<'MAP'
+{
+  global: extern "C++" { scone::*; "typeinfo for scone::*"; "typeinfo name for scone::*"; "vtable for scone::*"; };
+  local: *;
+};
+MAP
+echo 'target_link_options(sconeopensim4 PRIVATE "-Wl,--version-script=${CMAKE_CURRENT_SOURCE_DIR}/sconeopensim4.map") # build-scone-opensim.sh' \
+    >> src/scone/src/sconelib/sconeopensim4/CMakeLists.txt
 
 echo "== OpenSim 4.6 wheel"
 if [ ! -d "$OSIM_VENV/lib" ]; then
