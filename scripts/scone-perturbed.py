@@ -68,8 +68,6 @@ def perturbed_text(text, seed, sigma):
                     v = float(f[k].strip())
                 except ValueError:
                     continue
-                if f[k].strip().lower() in ("nan", "inf", "-inf", "+inf", "infinity"):
-                    continue  # Rust's f64 parse takes these too, but no .par has them
                 f[k] = rust_exp(v * (1.0 + sigma * rng.next()))
         out.append("\t".join(f))
     return "\n".join(out) + "\n"
@@ -150,6 +148,8 @@ def main():
     print(f"# walked 20 s: SCONE {tally[0]} of {a.n}, cpg-walk {tally[1]} of {a.n} (sigma {a.sigma})")
     if a.tsv:
         open(a.tsv, "w").write("\n".join(rows) + "\n")
+    if not a.keep:
+        shutil.rmtree(work)
 
 
 if __name__ == "__main__":
