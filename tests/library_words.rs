@@ -1,5 +1,5 @@
 //! The libraries name no CLI flag in what they say (issue 29): their refusals are typed
-//! (`sim::Refusal`) and the CLI words them with its flags (`crates/cli/src/words.rs`).
+//! (`sim::Refusal`, `render::Refusal`) and the CLI words them with its flags (`crates/cli/src/words.rs`).
 //! This scans the string literals of every library crate's sources (test modules left
 //! out) for the flags `cpg-walk --help` lists.
 
@@ -35,13 +35,9 @@ const ALLOWED: [(&str, &str, &str); 6] = [
     ),
 ];
 
-/// Not done yet (render's animation options; issue 29's study part did not reach them):
-/// listed so that the test fails once they are gone and this list is stale.
-const NOT_YET: [(&str, &str); 3] = [
-    ("render/src/anim.rs", "--fps"),
-    ("render/src/anim.rs", "--from"),
-    ("render/src/anim.rs", "--to"),
-];
+/// Not done yet, each listed so that the test fails once it is gone and this list is stale:
+/// none (render's `--fps`/`--from`/`--to` are `render::Refusal`s since issue 29's last part).
+const NOT_YET: [(&str, &str); 0] = [];
 
 /// Every `--flag` in the help of `cpg-walk` and of each of its commands.
 fn cli_flags() -> BTreeSet<String> {

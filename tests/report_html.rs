@@ -272,6 +272,10 @@ fn render_draws_the_committed_gaits_and_rejects_bad_input() {
             "--from 50 s: outside the recording",
         ),
         (vec!["--width", "10", "--out", "y.gif"], "width 10 px"),
+        (
+            vec!["--from", "5", "--to", "4", "--out", "y.gif"],
+            "--to 4 s: must be after --from 5 s",
+        ),
     ] {
         let args: Vec<&str> = base[..3].iter().copied().chain(extra).collect();
         let o = render_cmd(&args);
@@ -279,6 +283,22 @@ fn render_draws_the_committed_gaits_and_rejects_bad_input() {
         assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
         assert!(err.contains(says), "{args:?}: {err}");
     }
+    // A `--to` past the end: drawn to the last frame, with a warning naming the flag.
+    let png = tmp.path().join("c.png");
+    let args: Vec<&str> = base[..3]
+        .iter()
+        .copied()
+        .chain(["--to", "1000", "--fps", "1", "--out", png.to_str().unwrap()])
+        .collect();
+    let o = render_cmd(&args);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains(
+            "warning: --to 1000 s: past the end of the recording; drawn to its last frame at"
+        ),
+        "{err}"
+    );
     let o = render_cmd(&["no/such.par", "--out", "z.gif"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(!chromium::root().join("y.gif").exists() && !chromium::root().join("z.gif").exists());

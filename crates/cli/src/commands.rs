@@ -279,11 +279,14 @@ pub fn render(a: RenderArgs) -> Result<()> {
         out: a.out,
         compare,
         options,
-    })?;
+    })
+    .map_err(crate::words::render_failure)?;
     for c in &r.clips {
         warn(&c.warnings);
     }
-    warn(&r.warnings);
+    if let Some(c) = &r.cut {
+        eprintln!("warning: {}", crate::words::window_cut(c));
+    }
     if a.json {
         println!(
             "{}",

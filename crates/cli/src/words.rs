@@ -83,6 +83,45 @@ pub(crate) fn describe(e: &sim::Error) -> String {
     }
 }
 
+/// A failed `render` as the CLI prints it: render's refused frame rate or time window worded
+/// with `--fps`, `--from` and `--to` (bad input, exit 2, as any other).
+pub(crate) fn render_failure(e: study::RenderFailure) -> sim::Error {
+    use render::{Refusal, WindowEnd};
+    let r = match e {
+        study::RenderFailure::Refused(r) => r,
+        study::RenderFailure::Failed(e) => return e,
+    };
+    sim::Error::input(match r {
+        Refusal::FrameRate { fps } => format!("--fps {fps}: must be > 0 and ≤ 100"),
+        Refusal::NotFinite { end, t_s } => format!(
+            "{} {t_s}: must be a finite time in seconds",
+            match end {
+                WindowEnd::From => "--from",
+                WindowEnd::To => "--to",
+            }
+        ),
+        Refusal::StartOutside {
+            from_s,
+            start_s,
+            end_s,
+        } => format!("--from {from_s} s: outside the recording ({start_s:.3}..{end_s:.3} s)"),
+        Refusal::EndBeforeStart { from_s, to_s } => {
+            format!("--to {to_s} s: must be after --from {from_s} s")
+        }
+        Refusal::TooManyFrames { frames, max } => {
+            format!("{frames} frames: at most {max} (shorten --from/--to or lower --fps)")
+        }
+    })
+}
+
+/// The warning of a `--to` past the end of the recordings.
+pub(crate) fn window_cut(c: &render::WindowCut) -> String {
+    format!(
+        "--to {} s: past the end of the recording; drawn to its last frame at {:.3} s",
+        c.to_s, c.end_s
+    )
+}
+
 /// The note of a scenario picked by the `.par`'s name, with the flag that picks another.
 pub(crate) fn scenario_note(n: &sim::results::ScenarioNote) -> String {
     format!(
@@ -128,6 +167,31 @@ mod tests {
             assert!(describe(&e).contains(flag), "{}", describe(&e));
         }
         assert!(describe(&sim::Error::Interrupted).ends_with("continue with --resume"));
+        for (r, says) in [
+            (
+                render::Refusal::FrameRate { fps: 0.0 },
+                "--fps 0: must be > 0",
+            ),
+            (
+                render::Refusal::EndBeforeStart {
+                    from_s: 5.0,
+                    to_s: 4.0,
+                },
+                "--to 4 s: must be after --from 5 s",
+            ),
+            (
+                render::Refusal::NotFinite {
+                    end: render::WindowEnd::From,
+                    t_s: f64::NAN,
+                },
+                "--from NaN: must be a finite time",
+            ),
+        ] {
+            assert!(!r.to_string().contains("--"), "{r}");
+            let e = render_failure(study::RenderFailure::Refused(r));
+            assert!(e.is_input());
+            assert!(describe(&e).contains(says), "{}", describe(&e));
+        }
         assert!(!sim::Error::Interrupted.to_string().contains("--"));
     }
 }

@@ -1,7 +1,7 @@
 //! Frame planning shared by every output format: which instants are drawn, where each panel
 //! sits, where its camera looks and what its text says.
 
-use crate::error::{RenderError, Result};
+use crate::error::{Refusal, RenderError, Result, WindowCut, WindowEnd};
 use crate::record::Recording;
 use crate::scene::{Figure, Rig};
 use plant::{Model, V2};
@@ -129,12 +129,16 @@ pub struct Plan<'a> {
     pub size: (u32, u32),
     /// Panels and the clips each shows.
     pub panels: Vec<Vec<usize>>,
-    /// What the time window was cut to (a `--to` past the end), for the caller to tell.
-    pub warnings: Vec<String>,
+    /// The time window's end cut to the recordings' (an end past it), for the caller to tell.
+    pub cut: Option<WindowCut>,
 }
 
 fn bad(msg: String) -> RenderError {
     RenderError::BadOption(msg)
+}
+
+fn refused(r: Refusal) -> RenderError {
+    RenderError::Refused(r)
 }
 
 /// `v 1.06 m/s  f 1.58 Hz  L 0.67 m`.
@@ -172,7 +176,7 @@ impl<'a> Plan<'a> {
         }
         let o = opts;
         if !(o.fps.is_finite() && o.fps > 0.0 && o.fps <= 100.0) {
-            return Err(bad(format!("--fps {}: must be > 0 and ≤ 100", o.fps)));
+            return Err(refused(Refusal::FrameRate { fps: o.fps }));
         }
         for (name, v) in [("width", o.width), ("height", o.height)] {
             if !(64..=MAX_SIDE).contains(&v) {
@@ -197,35 +201,39 @@ impl<'a> Plan<'a> {
             .fold(f64::NEG_INFINITY, f64::max);
         let from = o.from.unwrap_or(start);
         let to = o.to.unwrap_or(end);
-        for (name, v) in [("--from", from), ("--to", to)] {
-            if !v.is_finite() {
-                return Err(bad(format!("{name} {v}: must be a finite time in seconds")));
+        for (end, t_s) in [(WindowEnd::From, from), (WindowEnd::To, to)] {
+            if !t_s.is_finite() {
+                return Err(refused(Refusal::NotFinite { end, t_s }));
             }
         }
         if from >= end {
-            return Err(bad(format!(
-                "--from {from} s: outside the recording ({start:.3}..{end:.3} s)"
-            )));
+            return Err(refused(Refusal::StartOutside {
+                from_s: from,
+                start_s: start,
+                end_s: end,
+            }));
         }
         if to <= from {
-            return Err(bad(format!("--to {to} s: must be after --from {from} s")));
+            return Err(refused(Refusal::EndBeforeStart {
+                from_s: from,
+                to_s: to,
+            }));
         }
-        // Any time before the first frame (`--from 0` typed for "the start") starts at it;
-        // a `--to` past the end stops at the last frame, and says so.
+        // Any time before the first frame (a start of 0 typed for "the start") starts at
+        // it; an end past the last frame stops there, and says so.
         let from = from.max(start);
-        let mut warnings = Vec::new();
-        if to > end + 1e-9 {
-            warnings.push(format!(
-                "--to {to} s: past the end of the recording; drawn to its last frame at {end:.3} s"
-            ));
-        }
+        let cut = (to > end + 1e-9).then_some(WindowCut {
+            to_s: to,
+            end_s: end,
+        });
         let to = to.min(end);
         // Both ends drawn: the last frame shows the end (a fall) of the recording.
         let n = ((to - from) * o.fps + 1e-9).floor() + 1.0;
         if n > MAX_FRAMES as f64 {
-            return Err(bad(format!(
-                "{n} frames: at most {MAX_FRAMES} (shorten --from/--to or lower --fps)"
-            )));
+            return Err(refused(Refusal::TooManyFrames {
+                frames: n,
+                max: MAX_FRAMES,
+            }));
         }
         let times: Vec<f64> = (0..n as usize).map(|k| from + k as f64 / o.fps).collect();
         let panels: Vec<Vec<usize>> = match o.layout {
@@ -246,7 +254,7 @@ impl<'a> Plan<'a> {
             times,
             size,
             panels,
-            warnings,
+            cut,
         })
     }
 

@@ -30,7 +30,7 @@ pub mod style;
 mod svg_out;
 
 pub use anim::{Clip, Layout, Options};
-pub use error::{RenderError, Result};
+pub use error::{Refusal, RenderError, Result, WindowCut, WindowEnd};
 pub use record::{Recording, Sample, Summary};
 
 use std::path::Path;
@@ -117,9 +117,10 @@ pub fn frame_count(clips: &[Clip], opts: &Options) -> Result<usize> {
     Ok(anim::Plan::new(clips, opts)?.times.len())
 }
 
-/// What `render` will tell about `opts`' time window (a `to` past the end, cut to it).
-pub fn window_warnings(clips: &[Clip], opts: &Options) -> Result<Vec<String>> {
-    Ok(anim::Plan::new(clips, opts)?.warnings)
+/// What `render` will tell about `opts`' time window: its end cut to the recordings' (a
+/// `to` past it), if it was.
+pub fn window_cut(clips: &[Clip], opts: &Options) -> Result<Option<WindowCut>> {
+    Ok(anim::Plan::new(clips, opts)?.cut)
 }
 
 #[cfg(test)]
@@ -257,28 +258,72 @@ mod tests {
             recording: &r,
         }];
         let bad = |o: Options| render(&clips, &o, Format::Gif).unwrap_err().to_string();
+        let refused = |o: Options| match render(&clips, &o, Format::Gif) {
+            Err(RenderError::Refused(r)) => r,
+            other => panic!("{o:?}: {:?}", other.map(|b| b.len())),
+        };
         let d = Options::default;
-        assert!(bad(Options { fps: 0.0, ..d() }).contains("--fps"));
-        assert!(bad(Options {
-            fps: f64::NAN,
-            ..d()
-        })
-        .contains("--fps"));
-        assert!(bad(Options {
-            from: Some(5.0),
-            ..d()
-        })
-        .contains("--from"));
-        assert!(bad(Options {
-            from: Some(1.0),
-            to: Some(0.5),
-            ..d()
-        })
-        .contains("--to"));
-        assert!(bad(Options { width: 10, ..d() }).contains("width"));
-        // Before the first frame (`--from 0`): from the first frame. Past the end: to the
-        // last frame, with a warning.
+        assert_eq!(
+            refused(Options { fps: 0.0, ..d() }),
+            Refusal::FrameRate { fps: 0.0 }
+        );
+        assert!(matches!(
+            refused(Options {
+                fps: f64::NAN,
+                ..d()
+            }),
+            Refusal::FrameRate { fps } if fps.is_nan()
+        ));
         let (start, end) = r.span().unwrap();
+        assert_eq!(
+            refused(Options {
+                from: Some(5.0),
+                ..d()
+            }),
+            Refusal::StartOutside {
+                from_s: 5.0,
+                start_s: start,
+                end_s: end
+            }
+        );
+        assert_eq!(
+            refused(Options {
+                from: Some(1.0),
+                to: Some(0.5),
+                ..d()
+            }),
+            Refusal::EndBeforeStart {
+                from_s: 1.0,
+                to_s: 0.5
+            }
+        );
+        assert_eq!(
+            refused(Options {
+                to: Some(f64::INFINITY),
+                ..d()
+            }),
+            Refusal::NotFinite {
+                end: WindowEnd::To,
+                t_s: f64::INFINITY
+            }
+        );
+        // 2000 s at 100 frames per second: more than MAX_FRAMES.
+        let mut long = r.clone();
+        long.samples.last_mut().unwrap().t = start + 2000.0;
+        let long_clips = [Clip {
+            model: &m,
+            recording: &long,
+        }];
+        assert!(matches!(
+            anim::Plan::new(&long_clips, &Options { fps: 100.0, ..d() }),
+            Err(RenderError::Refused(Refusal::TooManyFrames { frames, max }))
+                if frames == 200_001.0 && max == anim::MAX_FRAMES
+        ));
+        // The library's text names no caller's option.
+        assert!(!Refusal::FrameRate { fps: 0.0 }.to_string().contains("--"));
+        assert!(bad(Options { width: 10, ..d() }).contains("width"));
+        // Before the first frame (a start of 0): from the first frame. Past the end: to the
+        // last frame, with the cut told.
         let o = Options {
             from: Some(start - 1.0),
             to: Some(end + 100.0),
@@ -288,12 +333,13 @@ mod tests {
         assert_eq!(p.times[0], start);
         assert!(*p.times.last().unwrap() <= end + 1e-9);
         assert_eq!(
-            window_warnings(&clips, &o).unwrap().len(),
-            1,
-            "{:?}",
-            p.warnings
+            window_cut(&clips, &o).unwrap(),
+            Some(WindowCut {
+                to_s: end + 100.0,
+                end_s: end
+            })
         );
-        assert!(window_warnings(&clips, &d()).unwrap().is_empty());
+        assert_eq!(window_cut(&clips, &d()).unwrap(), None);
         assert!(bad(Options {
             width: 1 << 20,
             ..d()

@@ -78,6 +78,43 @@ pub fn render_err(e: render::RenderError) -> Error {
     }
 }
 
+/// Why [`render_results`] wrote nothing.
+#[derive(Debug)]
+pub enum RenderFailure {
+    /// The request's frame rate or time window, refused with its numbers: bad input that
+    /// the caller words with its own option names (the CLI: `crates/cli/src/words.rs`).
+    Refused(render::Refusal),
+    /// Anything else: a result that cannot be found or simulated, another bad option, an
+    /// encoder or write failure.
+    Failed(Error),
+}
+
+impl std::fmt::Display for RenderFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            RenderFailure::Refused(r) => r.fmt(f),
+            RenderFailure::Failed(e) => e.fmt(f),
+        }
+    }
+}
+
+impl std::error::Error for RenderFailure {}
+
+impl From<Error> for RenderFailure {
+    fn from(e: Error) -> Self {
+        RenderFailure::Failed(e)
+    }
+}
+
+impl From<render::RenderError> for RenderFailure {
+    fn from(e: render::RenderError) -> Self {
+        match e {
+            render::RenderError::Refused(r) => RenderFailure::Refused(r),
+            e => RenderFailure::Failed(render_err(e)),
+        }
+    }
+}
+
 /// A `.par` (or results folder) and its scenario: as replay finds them, and in a study
 /// folder, which keeps `<stem>.scone` beside each `.par`.
 pub fn locate_result(par_or_dir: &Path, scenario: Option<&Path>) -> Result<(PathBuf, PathBuf)> {
@@ -119,18 +156,18 @@ pub struct Rendered {
     pub simulate_s: f64,
     pub render_s: f64,
     pub clips: Vec<Recorded>,
-    /// What the time window was cut to (a `to` past the end of the recordings).
-    pub warnings: Vec<sim::Warning>,
+    /// The time window's end cut to the recordings' (a `to` past it), for the caller to tell.
+    pub cut: Option<render::WindowCut>,
 }
 
 /// Re-simulates every result of `r`, draws them and writes the file atomically.
-pub fn render_results(r: &RenderRequest) -> Result<Rendered> {
+pub fn render_results(r: &RenderRequest) -> std::result::Result<Rendered, RenderFailure> {
     let first = locate_result(&r.par_or_dir, r.scenario.as_deref())?;
     let out = r
         .out
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("{}.gif", first.0.display())));
-    let format = render::Format::from_path(&out).map_err(render_err)?;
+    let format = render::Format::from_path(&out)?;
     let mut inputs = vec![first];
     for (par, scn) in &r.compare {
         inputs.push(locate_result(par, scn.as_deref())?);
@@ -148,14 +185,10 @@ pub fn render_results(r: &RenderRequest) -> Result<Rendered> {
             recording: &c.recording,
         })
         .collect();
-    let frames = render::frame_count(&views, &r.options).map_err(render_err)?;
-    let warnings = render::window_warnings(&views, &r.options)
-        .map_err(render_err)?
-        .into_iter()
-        .map(sim::Warning::new)
-        .collect();
+    let frames = render::frame_count(&views, &r.options)?;
+    let cut = render::window_cut(&views, &r.options)?;
     let t1 = Instant::now();
-    let bytes = render::render(&views, &r.options, format).map_err(render_err)?;
+    let bytes = render::render(&views, &r.options, format)?;
     let render_s = t1.elapsed().as_secs_f64();
     if let Some(d) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(d).map_err(Error::io(d))?;
@@ -169,6 +202,6 @@ pub fn render_results(r: &RenderRequest) -> Result<Rendered> {
         simulate_s,
         render_s,
         clips,
-        warnings,
+        cut,
     })
 }

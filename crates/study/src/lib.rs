@@ -41,7 +41,7 @@ pub mod sweep;
 pub mod tasks;
 pub mod trace;
 
-pub use animation::{render_results, Recorded, RenderRequest, Rendered};
+pub use animation::{render_results, Recorded, RenderFailure, RenderRequest, Rendered};
 pub use pipeline::{
     free_parameter_count, prepare_scenario, run, StudyEvent, StudyOptions, StudyOutcome, STUDY_JSON,
 };
