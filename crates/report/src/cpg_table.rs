@@ -242,11 +242,12 @@ pub fn mechanism_seeds_markdown(rows: &[MechanismSeedRow]) -> String {
                 .join(" / ")
         }
     };
-    for ctrl in ["TLU", "UBG"] {
+    // One section per controller of the rows, in name order (the study's TLU, UBG).
+    let mut ctrls: Vec<&str> = rows.iter().map(|r| r.controller.as_str()).collect();
+    ctrls.sort_unstable();
+    ctrls.dedup();
+    for ctrl in ctrls {
         let v: Vec<&MechanismSeedRow> = rows.iter().filter(|r| r.controller == ctrl).collect();
-        if v.is_empty() {
-            continue;
-        }
         let alone = v
             .iter()
             .filter(|r| {
@@ -642,6 +643,36 @@ pub fn write_cpg_table(path: &Path, t: &CpgTable) -> Result<()> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_mechanism_over_seeds_has_a_section_per_controller_in_name_order() {
+        let cells = RhythmCells {
+            frequency_hz: 0.9,
+            amplitude: 0.3,
+            oscillating: 4,
+            of: 4,
+        };
+        let row = |controller: &str, seed| MechanismSeedRow {
+            controller: controller.into(),
+            stage: "two-step".into(),
+            seed,
+            mechanism: MechanismTable {
+                intact: cells,
+                decoupled: cells,
+                legs: Vec::new(),
+                one_layer: true,
+                drive_step: 0.2,
+                sensitivities: Vec::new(),
+                neurons: Vec::new(),
+                frequency_tolerance: 0.05,
+            },
+            valid: true,
+            failed: Vec::new(),
+        };
+        let md = mechanism_seeds_markdown(&[row("UBG", 1), row("XYZ", 1), row("TLU", 2)]);
+        let at = |h: &str| md.find(h).unwrap_or_else(|| panic!("no `{h}` in\n{md}"));
+        assert!(at("## TLU\n") < at("## UBG\n") && at("## UBG\n") < at("## XYZ\n"));
+    }
 
     fn table(periodic: bool) -> CpgTable {
         CpgTable {
