@@ -215,6 +215,19 @@ pub struct StrideComparison {
     pub worst_deviation: f64,
     /// Whether the stride converged (every neuron and the period within the tolerance).
     pub converged: bool,
+    /// Whether every neuron's state was within the tolerance (the period aside).
+    pub state_converged: bool,
+}
+
+/// Whether stride period `period` [s] is within `tol` (relative) of the previous `prev` [s]:
+/// the period half of the convergence test (module doc).
+pub fn period_within(prev: f64, period: f64, tol: f64) -> bool {
+    (period - prev).abs() < tol * prev.max(period)
+}
+
+/// The relative change of the stride period from `prev` to `period` [-].
+pub fn period_change(prev: f64, period: f64) -> f64 {
+    (period - prev).abs() / prev.max(period)
 }
 
 /// The convergence test of `switch = periodic` (module doc): the network state at
@@ -234,6 +247,7 @@ pub struct PoincareSection {
     was_stance: bool,
     converged: usize,
     compared: usize,
+    onsets: usize,
     last: Option<StrideComparison>,
     pending: bool,
 }
@@ -250,6 +264,7 @@ impl PoincareSection {
             was_stance: false,
             converged: 0,
             compared: 0,
+            onsets: 0,
             last: None,
             pending: false,
         }
@@ -271,6 +286,11 @@ impl PoincareSection {
         self.compared
     }
 
+    /// Right-leg stance onsets seen so far.
+    pub fn onsets(&self) -> usize {
+        self.onsets
+    }
+
     /// The last stride's comparison (None before the second onset).
     pub fn last(&self) -> Option<&StrideComparison> {
         self.last.as_ref()
@@ -289,6 +309,7 @@ impl PoincareSection {
         if !onset {
             return false;
         }
+        self.onsets += 1;
         if let Some(t0) = self.onset {
             let period = t - t0;
             let mut state_ok = true;
@@ -303,17 +324,18 @@ impl PoincareSection {
             }
             let period_ok = self
                 .period
-                .is_some_and(|p| (period - p).abs() < tol * p.max(period));
+                .is_some_and(|p| period_within(p, period, tol));
             let converged = state_ok && period_ok;
             self.converged = if converged { self.converged + 1 } else { 0 };
             self.compared += 1;
             self.last = Some(StrideComparison {
                 t,
                 period,
-                period_change: self.period.map(|p| (period - p).abs() / p.max(period)),
+                period_change: self.period.map(|p| period_change(p, period)),
                 worst_neuron,
                 worst_deviation,
                 converged,
+                state_converged: state_ok,
             });
             self.period = Some(period);
         }
@@ -444,6 +466,24 @@ impl SwitchController {
         self.rule
     }
 
+    /// The converged strides in a row and the relative tolerance [-] of the convergence
+    /// test: `switch = periodic`'s, or for a fixed switch the defaults.
+    pub fn section_settings(&self) -> (usize, f64) {
+        match self.rule {
+            SwitchRule::Periodic {
+                strides, tolerance, ..
+            } => (strides, tolerance),
+            SwitchRule::Fixed => (DEFAULT_CONVERGED_STRIDES, DEFAULT_CONVERGENCE_TOLERANCE),
+        }
+    }
+
+    /// The convergence test on the entrained CPG before the switch, as the controller ran
+    /// it: at its update times, with [`Self::section_settings`] (for a fixed switch too, as
+    /// a diagnostic that decides nothing).
+    pub fn convergence(&self) -> &PoincareSection {
+        &self.convergence
+    }
+
     /// Time of the first control step the CPG drove [s] (None before the switch).
     pub fn switched_at(&self) -> Option<f64> {
         self.switched_at
@@ -555,20 +595,17 @@ impl Controller for SwitchController {
         } else {
             self.reflex.update(t, history, out);
             self.cpg.update(t, history, &mut self.scratch);
-            if let SwitchRule::Periodic {
-                min_time,
+            // The test runs for a fixed switch too: not to switch, but so that a report can
+            // say whether the CPG was periodic at the switch (`sim::cpg::CpgObserver`).
+            let (strides, tolerance) = self.section_settings();
+            let done = self.convergence.observe(
+                t,
+                &self.cpg.state.u,
+                self.cpg.stance[0],
                 strides,
                 tolerance,
-                ..
-            } = self.rule
-            {
-                let done = self.convergence.observe(
-                    t,
-                    &self.cpg.state.u,
-                    self.cpg.stance[0],
-                    strides,
-                    tolerance,
-                );
+            );
+            if let SwitchRule::Periodic { min_time, .. } = self.rule {
                 self.convergence.pending = done && t >= min_time;
             }
         }

@@ -43,13 +43,54 @@ pub struct SwitchCheck {
     pub worst_period_change: Option<f64>,
 }
 
-/// Feeds a SwitchController's entrained CPG to the Poincaré section until the switch.
+/// What the report keeps of the switch controller's own convergence test
+/// (`neuro::SwitchController::convergence`) until the switch: its state comparisons, with
+/// the strides timed by the frames. The test runs at the controller's update time k·Δt;
+/// the frame after it comes at (k+1)·Δt, and the report has always timed onsets by frames:
+/// a period (k_j+1)·Δt − (k_i+1)·Δt is not k_j·Δt − k_i·Δt to the bit, and the relative
+/// period change of two near-equal periods magnifies that rounding (docs/ARCHITECTURE.md,
+/// "The observer and the switch's test"). So the periods, their changes and the period
+/// half of "converged" are the frames', the rest the controller's.
 struct SwitchWatch {
-    section: neuro::PoincareSection,
     strides: usize,
     tolerance: f64,
+    /// Onsets of the controller's test seen so far, the last one's frame time [s] and the
+    /// last stride period by frames [s].
+    onsets: usize,
+    onset: Option<f64>,
+    period: Option<f64>,
+    /// Converged strides in a row (states by the controller's test, periods by frames).
+    converged: usize,
     /// Every stride compared so far.
     compared: Vec<neuro::StrideComparison>,
+}
+
+impl SwitchWatch {
+    /// After the frame at `t`: takes the stride the controller's test compared in the
+    /// update before it, if one ended there.
+    fn follow(&mut self, t: f64, section: &neuro::PoincareSection) {
+        if section.onsets() == self.onsets {
+            return;
+        }
+        self.onsets = section.onsets();
+        if let (Some(t0), Some(c)) = (self.onset, section.last()) {
+            let period = t - t0;
+            let period_ok = self
+                .period
+                .is_some_and(|p| neuro::switch::period_within(p, period, self.tolerance));
+            let converged = c.state_converged && period_ok;
+            self.converged = if converged { self.converged + 1 } else { 0 };
+            self.compared.push(neuro::StrideComparison {
+                t,
+                period,
+                period_change: self.period.map(|p| neuro::switch::period_change(p, period)),
+                converged,
+                ..*c
+            });
+            self.period = Some(period);
+        }
+        self.onset = Some(t);
+    }
 }
 
 /// Records the CPG of a simulation while it drives the muscles (from the switch on, for a
@@ -80,31 +121,19 @@ impl CpgObserver {
         }
         let cpg = sw.cpg();
         let w = self.watch.get_or_insert_with(|| {
-            let (strides, tolerance) = match sw.rule() {
-                neuro::SwitchRule::Periodic {
-                    strides, tolerance, ..
-                } => (strides, tolerance),
-                neuro::SwitchRule::Fixed => (
-                    neuro::switch::DEFAULT_CONVERGED_STRIDES,
-                    neuro::switch::DEFAULT_CONVERGENCE_TOLERANCE,
-                ),
-            };
+            let (strides, tolerance) = sw.section_settings();
             SwitchWatch {
-                section: neuro::PoincareSection::new(cpg.network.len()),
                 strides,
                 tolerance,
+                onsets: 0,
+                onset: None,
+                period: None,
+                converged: 0,
                 compared: Vec::new(),
             }
         });
         if !sw.cpg_active() {
-            // The frame follows the controller's update: the section sees the same states
-            // as the switch's own test (`neuro::switch`), at times shifted by the step.
-            let before = w.section.compared();
-            w.section
-                .observe(f.t, &cpg.state.u, cpg.stance[0], w.strides, w.tolerance);
-            if w.section.compared() > before {
-                w.compared.extend(w.section.last().copied());
-            }
+            w.follow(f.t, sw.convergence());
             return;
         }
         let window = &w.compared[w.compared.len().saturating_sub(w.strides)..];
@@ -113,11 +142,11 @@ impl CpgObserver {
             .max_by(|a, b| a.worst_deviation.total_cmp(&b.worst_deviation));
         self.switch = Some(SwitchCheck {
             time_s: sw.switched_at().unwrap_or(f.t),
-            periodic_at_switch: w.section.converged() >= w.strides,
+            periodic_at_switch: w.converged >= w.strides,
             strides: w.strides,
             tolerance: w.tolerance,
-            strides_checked: w.section.compared(),
-            converged_in_a_row: w.section.converged(),
+            strides_checked: w.compared.len(),
+            converged_in_a_row: w.converged,
             worst_neuron: worst.map(|c| cpg.network.names[c.worst_neuron].clone()),
             worst_deviation: worst.map(|c| c.worst_deviation),
             worst_period_change: window
@@ -408,6 +437,11 @@ mod tests {
     /// (`min_switch_time = max_switch_time = t`, as the robustness stage forces a switch
     /// time), or where its `switch = periodic` scenario hands over (`None`).
     fn switch_at(t: Option<&str>) -> SwitchCheck {
+        switch_watched(t, None)
+    }
+
+    /// [`switch_at`] with `observer` watching the replay too.
+    fn switch_watched(t: Option<&str>, observer: Option<&mut dyn Observer>) -> SwitchCheck {
         let s = study();
         let key = |k: &str| format!("CmaOptimizer.SimulationObjective.SwitchController.{k}");
         let ov: Vec<Override> = t
@@ -424,7 +458,7 @@ mod tests {
         let v = crate::par::read_par(&s.join("tlu-two-step.par"))
             .unwrap()
             .values_for(&o.space);
-        let (_, r) = o.cpg_report(&v, &ValidityRule::default(), None).unwrap();
+        let (_, r) = o.cpg_report(&v, &ValidityRule::default(), observer).unwrap();
         let r = r.expect("the TLU drives from the switch on");
         // The serde form is the JSON that was written by hand before (issue 29).
         let s = r.switch.as_ref().unwrap();
@@ -478,5 +512,111 @@ mod tests {
         assert!(own.time_s > 5.0 && own.time_s < 10.0, "{own:?}");
         assert!(own.converged_in_a_row >= 3, "{own:?}");
         assert!(own.worst_deviation.unwrap() < 0.04 && own.worst_period_change.unwrap() < 0.04);
+    }
+
+    /// The observer's algorithm before issue 29 (a Poincaré section of its own, fed by the
+    /// frames), and the controller's own test as it ran, stride by stride, until the switch.
+    #[derive(Default)]
+    struct Reference {
+        section: Option<neuro::PoincareSection>,
+        by_frames: Vec<neuro::StrideComparison>,
+        by_controller: Vec<neuro::StrideComparison>,
+        done: bool,
+    }
+
+    impl Observer for Reference {
+        fn frame(&mut self, f: &Frame) -> Result<()> {
+            let Some(sw) = neuro::SwitchController::of(f.controller) else {
+                return Ok(());
+            };
+            self.done |= sw.cpg_active();
+            if self.done {
+                return Ok(());
+            }
+            let cpg = sw.cpg();
+            let (strides, tol) = sw.section_settings();
+            let sec = self
+                .section
+                .get_or_insert_with(|| neuro::PoincareSection::new(cpg.network.len()));
+            let before = sec.compared();
+            sec.observe(f.t, &cpg.state.u, cpg.stance[0], strides, tol);
+            if sec.compared() > before {
+                self.by_frames.extend(sec.last().copied());
+            }
+            let c = sw.convergence();
+            if c.compared() > self.by_controller.len() {
+                self.by_controller.extend(c.last().copied());
+            }
+            Ok(())
+        }
+    }
+
+    fn ulps(a: f64, b: f64) -> u64 {
+        (a.to_bits() as i64).abs_diff(b.to_bits() as i64)
+    }
+
+    #[test]
+    fn the_switch_check_is_the_controllers_test_timed_by_frames() {
+        for t in [Some("5"), None, Some("0.5")] {
+            let mut r = Reference::default();
+            let check = switch_watched(t, Some(&mut r));
+            // The old algorithm's record, bit for bit.
+            let fr = &r.by_frames;
+            let in_a_row = fr.iter().rev().take_while(|c| c.converged).count();
+            let window = &fr[fr.len().saturating_sub(check.strides)..];
+            let worst = window
+                .iter()
+                .max_by(|a, b| a.worst_deviation.total_cmp(&b.worst_deviation));
+            let worst_change = |w: &[neuro::StrideComparison]| {
+                w.iter()
+                    .filter_map(|c| c.period_change)
+                    .max_by(f64::total_cmp)
+            };
+            assert_eq!(check.strides_checked, fr.len(), "{t:?}");
+            assert_eq!(check.converged_in_a_row, in_a_row, "{t:?}");
+            assert_eq!(check.periodic_at_switch, in_a_row >= check.strides, "{t:?}");
+            assert_eq!(
+                check.worst_deviation.map(f64::to_bits),
+                worst.map(|c| c.worst_deviation.to_bits()),
+                "{t:?}"
+            );
+            assert_eq!(
+                check.worst_period_change.map(f64::to_bits),
+                worst_change(window).map(f64::to_bits),
+                "{t:?}"
+            );
+            // The controller compared the same strides and states; only its times differ.
+            let ct = &r.by_controller;
+            assert_eq!(ct.len(), fr.len(), "{t:?}");
+            for (c, f) in ct.iter().zip(fr) {
+                assert_eq!(
+                    (c.worst_neuron, c.worst_deviation.to_bits()),
+                    (f.worst_neuron, f.worst_deviation.to_bits())
+                );
+                // The frame follows the update by one control step.
+                assert!(f.t > c.t && f.t - c.t < 0.02, "{c:?} {f:?}");
+                eprintln!(
+                    "switch {t:?}: onset {:.3} s (frame {:.17}, controller {:.17}): period {:.17} vs {:.17} ({} ulp), change {:?} vs {:?} ({} ulp)",
+                    f.t,
+                    f.t,
+                    c.t,
+                    f.period,
+                    c.period,
+                    ulps(f.period, c.period),
+                    f.period_change,
+                    c.period_change,
+                    match (f.period_change, c.period_change) {
+                        (Some(a), Some(b)) => ulps(a, b),
+                        _ => 0,
+                    },
+                );
+            }
+            let cw = &ct[ct.len().saturating_sub(check.strides)..];
+            eprintln!(
+                "switch {t:?}: worst_period_change by frames {:?}, by the controller's times {:?}",
+                worst_change(window),
+                worst_change(cw)
+            );
+        }
     }
 }
