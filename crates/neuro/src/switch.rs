@@ -322,9 +322,7 @@ impl PoincareSection {
                     (worst_neuron, worst_deviation) = (i, du / range);
                 }
             }
-            let period_ok = self
-                .period
-                .is_some_and(|p| period_within(p, period, tol));
+            let period_ok = self.period.is_some_and(|p| period_within(p, period, tol));
             let converged = state_ok && period_ok;
             self.converged = if converged { self.converged + 1 } else { 0 };
             self.compared += 1;

@@ -458,7 +458,9 @@ mod tests {
         let v = crate::par::read_par(&s.join("tlu-two-step.par"))
             .unwrap()
             .values_for(&o.space);
-        let (_, r) = o.cpg_report(&v, &ValidityRule::default(), observer).unwrap();
+        let (_, r) = o
+            .cpg_report(&v, &ValidityRule::default(), observer)
+            .unwrap();
         let r = r.expect("the TLU drives from the switch on");
         // The serde form is the JSON that was written by hand before (issue 29).
         let s = r.switch.as_ref().unwrap();
