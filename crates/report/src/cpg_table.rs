@@ -680,9 +680,19 @@ mod tests {
     fn the_mechanism_over_seeds_has_a_section_per_controller_in_name_order() {
         let cells = RhythmCells {
             frequency_hz: 0.9,
-            amplitude: 0.3,
-            oscillating: 4,
-            of: 4,
+            motor_amplitude: 0.3,
+            oscillating_motor: 4,
+            motor_neurons: 4,
+        };
+        let layer = SensitivityRow {
+            neurons: Vec::new(),
+            mean_s0: 1.0,
+            minus: cells,
+            plus: cells,
+            df_ds0_hz: 0.0,
+            da_ds0: 0.0,
+            f_elasticity: 0.0,
+            a_elasticity: 0.0,
         };
         let row = |controller: &str, seed| MechanismSeedRow {
             controller: controller.into(),
@@ -692,9 +702,11 @@ mod tests {
                 intact: cells,
                 decoupled: cells,
                 legs: Vec::new(),
+                legs_oscillate: false,
                 one_layer: true,
                 drive_step: 0.2,
-                sensitivities: Vec::new(),
+                rg: layer.clone(),
+                pf: layer.clone(),
                 neurons: Vec::new(),
                 frequency_tolerance: 0.05,
             },
