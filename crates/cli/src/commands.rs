@@ -715,16 +715,7 @@ pub fn report_seeds(a: ReportArgs) -> Result<()> {
         println!("{j}");
         return Ok(());
     }
-    for p in [
-        &f.table_md,
-        &f.table_csv,
-        &f.all_results_csv,
-        &f.per_seed_csv,
-        &f.figure,
-    ]
-    .into_iter()
-    .chain(battery.as_ref())
-    {
+    for p in f.paths().into_iter().chain(battery.as_deref()) {
         println!("wrote   {}", p.display());
     }
     for (label, a) in [

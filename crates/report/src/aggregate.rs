@@ -1260,6 +1260,19 @@ pub struct AggregateFiles {
     pub all_results: Aggregate,
 }
 
+impl AggregateFiles {
+    /// The files written, in the order the CLI lists them.
+    pub fn paths(&self) -> [&Path; 5] {
+        [
+            &self.table_md,
+            &self.table_csv,
+            &self.all_results_csv,
+            &self.per_seed_csv,
+            &self.figure,
+        ]
+    }
+}
+
 /// The file of Table III over every published result, robust or not (issue 26).
 pub const ALL_RESULTS_CSV: &str = "table3-seeds-all-results.csv";
 
@@ -1854,13 +1867,7 @@ mod tests {
         let d = tempfile::tempdir().unwrap();
         let s = fixture();
         let f = write_aggregate(&s, d.path(), &AggregateOptions::default(), &paper()).unwrap();
-        for p in [
-            &f.table_md,
-            &f.table_csv,
-            &f.all_results_csv,
-            &f.per_seed_csv,
-            &f.figure,
-        ] {
+        for p in f.paths() {
             assert!(p.is_file(), "{}", p.display());
         }
         // No result was replayed to twice its horizon: none is robust, so the robust table
