@@ -38,6 +38,7 @@ pub mod metabolics;
 pub mod mtu;
 pub mod osim_curves;
 mod osim_millard;
+mod output;
 pub mod params;
 
 pub use activation::{activation_derivative, effective_activation};
@@ -46,7 +47,7 @@ pub use metabolics::{
     muscle_mass, wang2012_basal_rate, wang2012_model_rate, wang2012_rate, FiberRatios,
     Wang2012Muscle, Wang2012Rate,
 };
-pub use mtu::MuscleOutput;
+pub use output::MuscleOutput;
 pub use params::MAX_PENNATION;
 pub use params::{
     strip_side, ActivationModel, FiberDamping, MuscleConfig, MuscleModel, MuscleParams, MuscleState,

@@ -3,7 +3,7 @@
 
 use std::f64::consts::FRAC_PI_2;
 
-use crate::mtu::MuscleOutput;
+use crate::output::MuscleOutput;
 use crate::params::{strip_side, MuscleParams};
 
 /// SCONE `specific_tension` σ default \[Pa\].

@@ -100,7 +100,7 @@ const MAX_ITERATIONS: usize = 100;
 pub(crate) trait Iterate {
     fn step(&mut self) -> bool;
 
-    /// Iterates to the end, alone (as [`iterate_all`] does, with the same bits).
+    /// Iterates to the end, alone (as the lanes' solves do, with the same bits).
     #[inline]
     fn finish(&mut self) {
         for _ in 0..MAX_ITERATIONS {
@@ -111,39 +111,8 @@ pub(crate) trait Iterate {
     }
 }
 
-/// Solves run together per pass of [`iterate_all`] (a stack list of the live ones).
+/// Solves run together per pass of the lanes' kernels (a stack list of the live ones).
 const BATCH: usize = 64;
-
-/// Runs every solve to its end, each exactly as [`Iterate::finish`] would (the same IEEE
-/// operations, the same iteration cap: the same bits), one iteration of every live solve per
-/// pass: the solves are independent chains of dependent floating-point operations (a Newton
-/// iteration is ~70 cycles of latency and ~15 of throughput), so interleaving them lets the
-/// core overlap them, where one at a time it waits.
-#[inline]
-#[cfg(test)]
-pub(crate) fn iterate_all<T: Iterate>(items: &mut [T]) {
-    for chunk in items.chunks_mut(BATCH) {
-        let mut live = [0u8; BATCH];
-        for (k, l) in live.iter_mut().enumerate() {
-            *l = k as u8;
-        }
-        let mut n = chunk.len();
-        for _ in 0..MAX_ITERATIONS {
-            if n == 0 {
-                break;
-            }
-            let mut m = 0;
-            for j in 0..n {
-                let k = live[j];
-                let go = chunk[k as usize].step();
-                // Compaction in place (m ≤ j): the solves still going, in order.
-                live[m] = k;
-                m += go as usize;
-            }
-            n = m;
-        }
-    }
-}
 
 /// Runs every inversion to its end, bit for bit as [`Iterate::finish`] would, in SIMD lanes
 /// (`lanes`: the same IEEE operations per lane, each branch a lane select, a lane that has

@@ -7,10 +7,10 @@
 //! (`isFiberStateClamped`).
 
 use crate::geometry::{Consts, Fiber};
-use crate::mtu::MuscleOutput;
 use crate::osim_curves::{
     damp_all, invert_all, Damped, DampedStart, Inversion, MillardCurves, Start,
 };
+use crate::output::MuscleOutput;
 use crate::params::{MuscleConfig, MuscleParams, MuscleState};
 
 /// Kinematics and normalized forces of one MTU.
@@ -129,7 +129,7 @@ struct Pending {
 }
 
 /// `MuscleParams::eval` of every muscle (OpenSim Millard, fibre damping `beta`), bit for bit,
-/// with the Newton solves of all muscles interleaved (`osim_curves::iterate_all`): first the
+/// with the Newton solves of all muscles solved together in SIMD lanes (`osim_curves::{invert_all, damp_all}`): first the
 /// u(x) inversions of f_L, f_PE, f_SE, then those of each equilibrium's first guess, then the
 /// equilibria. `input(i)` reads muscle i's state, excitation and MTU length; `emit` takes
 /// its output, without the pennation (NaN), and its fibre geometry (for the pennation);
