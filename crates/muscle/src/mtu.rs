@@ -55,7 +55,10 @@ impl MuscleParams {
                 (c, s.fiber, s.f_t, s.active, s.passive, s.v)
             }
         };
-        self.output(act, &c, &fiber, f_t, active, passive, v)
+        MuscleOutput {
+            pennation: fiber.alpha(),
+            ..self.output_unpennated(act, &c, &fiber, f_t, active, passive, v)
+        }
     }
 
     /// Fiber length \[m\] in static equilibrium (v = 0) at MTU length `l_mtu` \[m\] and

@@ -71,28 +71,9 @@ impl MuscleParams {
         }
     }
 
-    /// [`MuscleOutput`] from the activation terms and the contraction model's solution:
-    /// normalized forces [-], v [v_max l_opt/s].
-    #[allow(clippy::too_many_arguments)]
-    #[inline]
-    pub(crate) fn output(
-        &self,
-        act: (f64, f64, f64),
-        c: &Consts,
-        fiber: &Fiber,
-        f_t: f64,
-        active: f64,
-        passive: f64,
-        v: f64,
-    ) -> MuscleOutput {
-        MuscleOutput {
-            pennation: fiber.alpha(),
-            ..self.output_unpennated(act, c, fiber, f_t, active, passive, v)
-        }
-    }
-
-    /// [`MuscleParams::output`] without the pennation (NaN; an `atan` that the muscle batch
-    /// leaves to `BatchOutput`).
+    /// [`MuscleOutput`] from the activation terms and the contraction model's solution
+    /// (normalized forces [-], v [v_max l_opt/s]), without the pennation (NaN): `eval` sets
+    /// it, and the muscle batch leaves its `atan` to `BatchOutput`.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     pub(crate) fn output_unpennated(
