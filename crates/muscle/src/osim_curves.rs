@@ -15,6 +15,8 @@
 //! here a bracketed Newton iteration (bisection where Newton leaves the bracket) reaches the
 //! same tolerance, so values agree to rounding.
 
+use std::ops::{Add, Mul};
+
 /// Most Bézier segments of one curve (the active force–length curve has 5).
 pub const MAX_SEGMENTS: usize = 5;
 
@@ -81,15 +83,19 @@ fn power_basis(p: &[f64; 6]) -> [f64; 6] {
     ]
 }
 
-/// The polynomial with power-basis coefficients `c` at u (Horner's rule).
+/// The polynomial with power-basis coefficients `c` at u (Horner's rule), for f64 and for
+/// SIMD lanes alike (the same operations, so the lanes' solves keep the scalar bits).
 #[inline(always)]
-fn horner(u: f64, c: &[f64; 6]) -> f64 {
+fn horner<T: Copy + Add<Output = T> + Mul<Output = T>>(u: T, c: &[T; 6]) -> T {
     c[0] + u * (c[1] + u * (c[2] + u * (c[3] + u * (c[4] + u * c[5]))))
 }
 
 /// Its derivative d/du.
 #[inline(always)]
-fn horner_du(u: f64, c: &[f64; 6]) -> f64 {
+fn horner_du<T: Copy + Add<Output = T> + Mul<Output = T>>(u: T, c: &[T; 6]) -> T
+where
+    f64: Mul<T, Output = T>,
+{
     c[1] + u * (2.0 * c[2] + u * (3.0 * c[3] + u * (4.0 * c[4] + u * (5.0 * c[5]))))
 }
 
@@ -171,13 +177,13 @@ impl pulp::WithSimd for &mut InversionLanes {
                     break;
                 }
                 // `Inversion::step`, lane by lane.
-                let r = horner_lanes(u, &p) - x;
+                let r = horner(u, &p) - x;
                 // |r| ≤ UTOL (false for NaN, as `abs() <=`).
                 let on = live & !(r.le(tol) & r.ge(-tol));
                 let up = r.gt(zero);
                 hi = F::select(on & up, u, hi);
                 lo = F::select(on & !up, u, lo);
-                let df = horner_du_lanes(u, &p);
+                let df = horner_du(u, &p);
                 let next = F::select(df.eq(zero), F::splat(s, f64::NAN), u - r / df);
                 let next = F::select(next.gt(lo) & next.lt(hi), next, 0.5 * (lo + hi));
                 live = on & !next.eq(u);
@@ -211,18 +217,6 @@ fn ld6<S: pulp::Simd, const N: usize>(s: S, c: &[[f64; N]; 6], k: usize) -> [lan
 #[inline(always)]
 fn st_lanes<S: pulp::Simd, const N: usize>(x: &mut [f64; N], k: usize, v: lanes::F<S>) {
     lanes::chunks_mut::<S>(x)[k] = v.get();
-}
-
-/// [`horner`] per lane (the same operations).
-#[inline(always)]
-fn horner_lanes<S: pulp::Simd>(u: lanes::F<S>, c: &[lanes::F<S>; 6]) -> lanes::F<S> {
-    c[0] + u * (c[1] + u * (c[2] + u * (c[3] + u * (c[4] + u * c[5]))))
-}
-
-/// [`horner_du`] per lane.
-#[inline(always)]
-fn horner_du_lanes<S: pulp::Simd>(u: lanes::F<S>, c: &[lanes::F<S>; 6]) -> lanes::F<S> {
-    c[1] + u * (2.0 * c[2] + u * (3.0 * c[3] + u * (4.0 * c[4] + u * (5.0 * c[5]))))
 }
 
 /// Damped equilibria per pass of [`damp_all`] (one muscle chunk).
@@ -341,7 +335,7 @@ impl pulp::WithSimd for &mut DampedLanes<'_> {
                 let (px, py) = (ld6(s, &self.cx, k), ld6(s, &self.cy, k));
                 let (a, b) = (ld_lanes(s, &self.a, k), ld_lanes(s, &self.b, k));
                 let (u, tol) = (ld_lanes(s, &self.u, k), ld_lanes(s, &self.tol, k));
-                let (x, y) = (horner_lanes(u, &px), horner_lanes(u, &py));
+                let (x, y) = (horner(u, &px), horner(u, &py));
                 let (x_was, y_was) = (ld_lanes(s, &self.x, k), ld_lanes(s, &self.y, k));
                 st_lanes(&mut self.x, k, F::select(live, x, x_was));
                 st_lanes(&mut self.y, k, F::select(live, y, y_was));
@@ -351,11 +345,11 @@ impl pulp::WithSimd for &mut DampedLanes<'_> {
                 let (lo, hi) = (ld_lanes(s, &self.lo, k), ld_lanes(s, &self.hi, k));
                 let hi = F::select(on & up, hi.min(x), hi);
                 let lo = F::select(on & !up, lo.max(x), lo);
-                let (dx, dy) = (horner_du_lanes(u, &px), horner_du_lanes(u, &py));
+                let (dx, dy) = (horner_du(u, &px), horner_du(u, &py));
                 let next = u - g / (a * dy + b * dx);
                 let unit = on & next.ge(zero) & next.le(one);
                 let moved = unit & !next.eq(u);
-                let xn = horner_lanes(next, &px);
+                let xn = horner(next, &px);
                 let cont = moved & xn.gt(lo) & xn.lt(hi);
                 let other = on & !(unit & next.eq(u)) & !cont;
                 st_lanes(&mut self.u, k, F::select(moved, next, u));
