@@ -678,14 +678,40 @@ fn seed_list(v: &[u64]) -> String {
     }
 }
 
-/// The Markdown of `table3-seeds.md`: Table III, gains and claims of `a`, then the per-seed
-/// table of `seeds`.
-pub fn markdown(a: &Aggregate, seeds: &[SeedResult], paper: &Paper) -> String {
-    format!(
-        "# Table III over seeds\n\n{}{}",
-        table3_markdown(a, paper, "##"),
-        per_seed_markdown(seeds, paper)
-    )
+/// The Markdown of `table3-seeds.md`: Table III, gains and claims over the robust results
+/// (`robust`, issue 26), the same over every published result (`all`), labelled, then the
+/// per-seed, survival, robustness and nested-step tables of `seeds`.
+pub fn markdown(
+    robust: &Aggregate,
+    all: &Aggregate,
+    seeds: &[SeedResult],
+    paper: &Paper,
+) -> String {
+    let n_all: usize = all.cells.iter().map(|c| c.seeds.len()).sum();
+    let n_robust: usize = robust.cells.iter().map(|c| c.seeds.len()).sum();
+    let mut md = String::from("# Table III over seeds\n\n");
+    if let Some(w) = &robust.options.window {
+        let _ = write!(md, "**Window:** {w}\n\n");
+    }
+    let _ = write!(
+        md,
+        "**Published results:** robust ones only: **{n_robust} of {n_all}** seed-stages. A result \
+         counts when it walks twice its horizon and so do at least {MIN_PERTURBED} of its ±0.1 % \
+         perturbed copies (issue 26: the study's §3.7.4 robustness rule applied to every \
+         published result, velocity steps included); the others are left out of every cell, \
+         gain and claim below (*N seeds* says how many remain). The same over every published \
+         result, robust or not, is the section *All published results* after them, labelled, \
+         for comparison.\n\n{}\n## All published results, robust or not (for comparison \
+         only)\n\nEvery published result counted, as before issue 26's robustness rule; \
+         `{ALL_RESULTS_CSV}`.\n\n{}",
+        table3_markdown(robust, paper, "##"),
+        table3_markdown(all, paper, "###")
+    );
+    md.push_str(&per_seed_markdown(seeds, paper));
+    md.push_str(&survival_markdown(seeds, paper));
+    md.push_str(&robustness_markdown(seeds, paper));
+    md.push_str(&nested_markdown(seeds, NESTED_TOLERANCE_MPS, paper));
+    md
 }
 
 /// Table III over seeds, the gains and the claims of `a`, their section headings at level
@@ -1308,30 +1334,7 @@ pub fn write_aggregate(
         aggregate: aggregate(seeds, &norm, &with(true), paper),
         all_results: aggregate(seeds, &norm, &with(false), paper),
     };
-    let all: usize = f.all_results.cells.iter().map(|c| c.seeds.len()).sum();
-    let robust: usize = f.aggregate.cells.iter().map(|c| c.seeds.len()).sum();
-    let mut md = String::from("# Table III over seeds\n\n");
-    if let Some(w) = &opts.window {
-        let _ = write!(md, "**Window:** {w}\n\n");
-    }
-    let _ = write!(
-        md,
-        "**Published results:** robust ones only: **{robust} of {all}** seed-stages. A result \
-         counts when it walks twice its horizon and so do at least {MIN_PERTURBED} of its ±0.1 % \
-         perturbed copies (issue 26: the study's §3.7.4 robustness rule applied to every \
-         published result, velocity steps included); the others are left out of every cell, \
-         gain and claim below (*N seeds* says how many remain). The same over every published \
-         result, robust or not, is the section *All published results* after them, labelled, \
-         for comparison.\n\n{}\n## All published results, robust or not (for comparison \
-         only)\n\nEvery published result counted, as before issue 26's robustness rule; \
-         `{ALL_RESULTS_CSV}`.\n\n{}",
-        table3_markdown(&f.aggregate, paper, "##"),
-        table3_markdown(&f.all_results, paper, "###")
-    );
-    md.push_str(&per_seed_markdown(seeds, paper));
-    md.push_str(&survival_markdown(seeds, paper));
-    md.push_str(&robustness_markdown(seeds, paper));
-    md.push_str(&nested_markdown(seeds, NESTED_TOLERANCE_MPS, paper));
+    let md = markdown(&f.aggregate, &f.all_results, seeds, paper);
     crate::error::write_atomic(&f.table_md, md.as_bytes())?;
     crate::error::write_atomic(&f.table_csv, csv(&f.aggregate).as_bytes())?;
     crate::error::write_atomic(&f.all_results_csv, csv(&f.all_results).as_bytes())?;
@@ -1540,7 +1543,7 @@ mod tests {
             2,
             "seed 3's TLU step 1 is a replay"
         );
-        let md = markdown(&a, &fixture(), &paper());
+        let md = markdown(&a, &a, &fixture(), &paper());
         assert!(md.contains("(NESTED FAIL, 3 attempts, valid)"), "{md}");
         assert!(md.contains("CPG INVALID"), "{md}");
         assert!(
@@ -1575,7 +1578,7 @@ mod tests {
         );
         // The halves need one controller's stages each: UBG's half counts seed 3 too.
         assert_eq!((c[3].k(), c[3].n(), c[4].k(), c[4].n()), (1, 2, 2, 3));
-        let md = markdown(&a, &fixture(), &paper());
+        let md = markdown(&a, &a, &fixture(), &paper());
         assert!(
             md.contains("TLU step-1 velocity > UBG step-3 velocity: **2 of 3**"),
             "{md}"
@@ -1796,7 +1799,7 @@ mod tests {
             .iter()
             .find(|g| g.controller == "TLU" && g.stage == "step4");
         assert!((g.unwrap().stats.unwrap().median - 0.62).abs() < 1e-12);
-        let md = markdown(&a, &s, &p);
+        let md = markdown(&a, &a, &s, &p);
         assert!(md.contains("| step 3 | step 4 | robustness |"), "{md}");
         assert!(md.contains("| TLU | Velocity control step 4 | 1 |"), "{md}");
         assert!(per_seed_csv(&s, &p).contains("\n1,TLU,step4,1.6000,"));
