@@ -656,6 +656,20 @@ fn quick_multi_seed_study_reports_the_aggregate() {
     ] {
         assert!(out.join(f).is_file(), "{f} missing");
     }
+    // `--out` to a folder that does not exist yet: created, the mechanism table included
+    // (it is written before the aggregate, which used to create the folder).
+    let elsewhere = tmp.path().join("not/yet");
+    let o = bin()
+        .args(["report"])
+        .arg(&out)
+        .arg("--out")
+        .arg(&elsewhere)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    for f in ["mechanism-seeds.md", "table3-seeds.md"] {
+        assert!(elsewhere.join(f).is_file(), "{f} missing in --out");
+    }
     // Issue 26: `aggregate` counts the robust results only, `all_results` every one.
     let a = &j["all_results"];
     assert_eq!(a["seeds"], serde_json::json!([1, 2]));

@@ -426,6 +426,9 @@ pub fn write_seeds_report(
         whole.push(w);
     }
     let out = out.unwrap_or(dir);
+    // `out` may be a folder that does not exist yet (the aggregate creates its own, but the
+    // mechanism table comes first).
+    std::fs::create_dir_all(out).map_err(Error::io(out))?;
     // Issue 26: the mechanism of every CPG result.
     let mech = out.join(MECHANISM_MD);
     let rows = mechanism_rows(&seeds, &mut notes)?;
