@@ -93,6 +93,9 @@ pub struct BatchOutput {
     pennation: Option<Vec<f64>>,
     /// Scratch of `MuscleBatch::write_outputs`: the lanes' pennation angles \[rad\].
     angle: Vec<f64>,
+    /// Scratch of the OpenSim Millard muscles' solves (boxed: taken out and put back around
+    /// each evaluation, a pointer's move).
+    osim: Option<Box<crate::osim_millard::Scratch>>,
 }
 
 fn zeros(n: usize) -> Vec<f64> {
@@ -150,6 +153,7 @@ impl BatchOutput {
             along: zeros(n),
             pennation: None,
             angle: zeros(n),
+            osim: None,
         }
     }
 
@@ -343,8 +347,10 @@ impl MuscleBatch {
             MuscleModel::OpenSimMillard { beta } => {
                 // The pennation in lanes on demand, as m2012fast's.
                 out.pennation = None;
+                let mut scratch = out.osim.take().unwrap_or_default();
                 crate::osim_millard::eval_all(
                     self.arch,
+                    &mut scratch,
                     params,
                     &self.cfg,
                     beta,
@@ -354,6 +360,7 @@ impl MuscleBatch {
                         (out.height[i], out.along[i]) = (fiber.height, fiber.along);
                     },
                 );
+                out.osim = Some(scratch);
             }
             MuscleModel::M2012Fast { .. } | MuscleModel::GH2010 => {
                 out.pennation.get_or_insert_with(|| vec![0.0; np]);

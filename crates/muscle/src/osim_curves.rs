@@ -117,45 +117,75 @@ pub(crate) trait Iterate {
     }
 }
 
-/// Solves run together per pass of the lanes' kernels (a stack list of the live ones).
-const BATCH: usize = 64;
+/// Damped equilibria per pass of [`DampedLanes::run`] (one muscle chunk).
+pub(crate) const DAMPED_BATCH: usize = 32;
 
-/// Runs every inversion to its end, bit for bit as [`Iterate::finish`] would, in SIMD lanes
-/// (`lanes`: the same IEEE operations per lane, each branch a lane select, a lane that has
-/// stopped kept as it is): the inversions of all muscles are independent, the lanes do up to
-/// 8 at the cost of one.
-pub(crate) fn invert_all(arch: pulp::Arch, items: &mut [Inversion]) {
-    for chunk in items.chunks_mut(BATCH) {
-        let n = chunk.len();
-        // Structure of arrays; the padding lanes start stopped.
-        let mut soa = InversionLanes {
-            n: lanes::padded(n),
-            live: [0.0; BATCH],
-            x: [0.0; BATCH],
-            u: [0.0; BATCH],
-            c: [[0.0; BATCH]; 6],
-        };
-        for (k, q) in chunk.iter().enumerate() {
-            let p = &q.c.cx[q.i];
-            (soa.live[k], soa.x[k], soa.u[k]) = (1.0, q.x, q.u);
-            for (j, c) in soa.c.iter_mut().enumerate() {
-                c[k] = p[j];
-            }
-        }
-        arch.dispatch(&mut soa);
-        for (k, q) in chunk.iter_mut().enumerate() {
-            q.u = soa.u[k];
+/// Inversions per pass of [`InversionLanes::run`]: f_L, f_PE and f_SE of a muscle chunk.
+const INVERSIONS: usize = 3 * DAMPED_BATCH;
+
+/// u(x) inversions run together in SIMD lanes (`lanes`: the same IEEE operations per lane,
+/// each branch a lane select, a lane that has stopped kept as it is), bit for bit as
+/// [`Iterate::finish`] would: the inversions of all muscles are independent, the lanes do up
+/// to 8 at the cost of one. Structure of arrays, kept between evaluations: a stack array per
+/// call had to be zeroed on every call (5 % of an evaluation).
+#[derive(Clone, Debug)]
+pub(crate) struct InversionLanes {
+    n: usize,
+    /// 1 where live [-], x, the iterate u, x(u)'s power-basis coefficients.
+    live: [f64; INVERSIONS],
+    x: [f64; INVERSIONS],
+    u: [f64; INVERSIONS],
+    c: [[f64; INVERSIONS]; 6],
+}
+
+impl Default for InversionLanes {
+    fn default() -> Self {
+        let z = [0.0; INVERSIONS];
+        InversionLanes {
+            n: 0,
+            live: z,
+            x: z,
+            u: z,
+            c: [z; 6],
         }
     }
 }
 
-/// [`invert_all`]'s lanes: 1 where live, x, the iterate u, x(u)'s power-basis coefficients.
-struct InversionLanes {
-    n: usize,
-    live: [f64; BATCH],
-    x: [f64; BATCH],
-    u: [f64; BATCH],
-    c: [[f64; BATCH]; 6],
+impl InversionLanes {
+    /// Starts a new list of inversions.
+    #[inline]
+    pub(crate) fn clear(&mut self) {
+        self.n = 0;
+    }
+
+    /// Adds `q`; returns its index.
+    #[inline]
+    pub(crate) fn push(&mut self, q: &Inversion) -> usize {
+        let k = self.n;
+        assert!(k < INVERSIONS, "more than {INVERSIONS} inversions");
+        let p = &q.c.cx[q.i];
+        (self.live[k], self.x[k], self.u[k]) = (1.0, q.x, q.u);
+        for (j, c) in self.c.iter_mut().enumerate() {
+            c[k] = p[j];
+        }
+        self.n = k + 1;
+        k
+    }
+
+    /// Runs every inversion to its end; the padding lanes start stopped.
+    pub(crate) fn run(&mut self, arch: pulp::Arch) {
+        let (n, np) = (self.n, lanes::padded(self.n));
+        for k in n..np {
+            (self.live[k], self.x[k], self.u[k]) = (0.0, 0.0, 0.0);
+        }
+        arch.dispatch(&mut *self);
+    }
+
+    /// The final iterate u of inversion `k` [-].
+    #[inline]
+    pub(crate) fn u(&self, k: usize) -> f64 {
+        self.u[k]
+    }
 }
 
 impl pulp::WithSimd for &mut InversionLanes {
@@ -163,8 +193,8 @@ impl pulp::WithSimd for &mut InversionLanes {
     #[inline(always)]
     fn with_simd<S: pulp::Simd>(self, s: S) {
         use lanes::F;
-        let n = self.n;
-        let us = lanes::chunks_mut::<S>(&mut self.u[..n]);
+        let np = lanes::padded(self.n);
+        let us = lanes::chunks_mut::<S>(&mut self.u[..np]);
         let (zero, tol) = (F::splat(s, 0.0), F::splat(s, UTOL));
         for (k, uk) in us.iter_mut().enumerate() {
             let p = ld6(s, &self.c, k);
@@ -196,7 +226,7 @@ impl pulp::WithSimd for &mut InversionLanes {
 
 /// Lanes k of `x` (`lanes::chunks`).
 #[inline(always)]
-fn ld_lanes<S: pulp::Simd, const N: usize>(s: S, x: &[f64; N], k: usize) -> lanes::F<S> {
+fn ld_lanes<S: pulp::Simd>(s: S, x: &[f64], k: usize) -> lanes::F<S> {
     lanes::F::new(s, lanes::chunks::<S>(x)[k])
 }
 
@@ -215,61 +245,19 @@ fn ld6<S: pulp::Simd, const N: usize>(s: S, c: &[[f64; N]; 6], k: usize) -> [lan
 
 /// Stores lanes k of `x`.
 #[inline(always)]
-fn st_lanes<S: pulp::Simd, const N: usize>(x: &mut [f64; N], k: usize, v: lanes::F<S>) {
+fn st_lanes<S: pulp::Simd>(x: &mut [f64], k: usize, v: lanes::F<S>) {
     lanes::chunks_mut::<S>(x)[k] = v.get();
 }
 
-/// Damped equilibria per pass of [`damp_all`] (one muscle chunk).
-pub(crate) const DAMPED_BATCH: usize = 16;
-
-/// Runs every damped solve to its end, bit for bit as [`Iterate::finish`] would: Newton's step
-/// in u in SIMD lanes (as [`invert_all`]), the rare step in v (Newton leaving the segment or
+/// Damped solves run together, bit for bit as [`Iterate::finish`] would: Newton's step in u
+/// in SIMD lanes (as [`InversionLanes`]), the rare step in v (Newton leaving the segment or
 /// the bracket, which needs a new segment and an inversion) lane by lane in scalar code,
-/// completing the same iteration. At most [`DAMPED_BATCH`] solves.
-pub(crate) fn damp_all(arch: pulp::Arch, items: &mut [Damped]) {
-    let n = items.len();
-    assert!(n <= DAMPED_BATCH, "{n} damped solves");
-    if n == 0 {
-        return;
-    }
-    let z = [0.0; DAMPED_BATCH];
-    let mut l = DampedLanes {
-        n: lanes::padded(n),
-        curve: [items[0].c; DAMPED_BATCH],
-        live: z,
-        a: z,
-        b: z,
-        target: z,
-        tol: z,
-        u: z,
-        lo: z,
-        hi: z,
-        x: z,
-        y: z,
-        g: z,
-        dx: z,
-        dy: z,
-        other: z,
-        cx: [z; 6],
-        cy: [z; 6],
-    };
-    for (k, d) in items.iter().enumerate() {
-        l.curve[k] = d.c;
-        (l.live[k], l.a[k], l.b[k], l.target[k], l.tol[k]) = (1.0, d.a, d.b, d.target, d.tol);
-        (l.u[k], l.lo[k], l.hi[k], l.x[k], l.y[k]) = (d.u, d.lo, d.hi, d.x, d.y);
-        l.load_segment(k, d.i);
-    }
-    arch.dispatch(&mut l);
-    for (k, d) in items.iter_mut().enumerate() {
-        (d.u, d.x, d.y) = (l.u[k], l.x[k], l.y[k]);
-    }
-}
-
-/// [`damp_all`]'s lanes: [`Damped`]'s fields as arrays, the current segment's x(u), y(u)
-/// coefficients, and the step's g, dx/du, dy/du where the lane takes the step in v (`other`).
-struct DampedLanes<'a> {
+/// completing the same iteration. [`Damped`]'s fields as arrays, kept between evaluations;
+/// the current segment's x(u), y(u) coefficients; the step's g, dx/du, dy/du where the lane
+/// takes the step in v (`other`). At most [`DAMPED_BATCH`] solves.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct DampedLanes {
     n: usize,
-    curve: [&'a SmoothSegmented; DAMPED_BATCH],
     live: [f64; DAMPED_BATCH],
     a: [f64; DAMPED_BATCH],
     b: [f64; DAMPED_BATCH],
@@ -288,61 +276,121 @@ struct DampedLanes<'a> {
     cy: [[f64; DAMPED_BATCH]; 6],
 }
 
-impl DampedLanes<'_> {
-    fn load_segment(&mut self, k: usize, i: usize) {
-        let c = self.curve[k];
+/// [`DampedLanes`] with each solve's curve, for one pass.
+struct DampedPass<'a, 'c> {
+    l: &'a mut DampedLanes,
+    curve: &'a [&'c SmoothSegmented; DAMPED_BATCH],
+}
+
+impl DampedLanes {
+    /// Starts a new list of solves.
+    #[inline]
+    pub(crate) fn clear(&mut self) {
+        self.n = 0;
+    }
+
+    /// Adds `d` (its `u` from the start's inversion); returns its index.
+    #[inline]
+    pub(crate) fn push(&mut self, d: &Damped) -> usize {
+        let k = self.n;
+        assert!(k < DAMPED_BATCH, "more than {DAMPED_BATCH} damped solves");
+        (
+            self.live[k],
+            self.a[k],
+            self.b[k],
+            self.target[k],
+            self.tol[k],
+        ) = (1.0, d.a, d.b, d.target, d.tol);
+        (self.u[k], self.lo[k], self.hi[k], self.x[k], self.y[k]) = (d.u, d.lo, d.hi, d.x, d.y);
+        self.other[k] = 0.0;
+        self.load_segment(k, d.c, d.i);
+        self.n = k + 1;
+        k
+    }
+
+    /// Sets the first iterate u of solve `k` [-].
+    #[inline]
+    pub(crate) fn set_u(&mut self, k: usize, u: f64) {
+        self.u[k] = u;
+    }
+
+    /// (v, y(v)) of solve `k`'s last iterate [-].
+    #[inline]
+    pub(crate) fn root(&self, k: usize) -> (f64, f64) {
+        (self.x[k], self.y[k])
+    }
+
+    /// Runs every solve to its end; `curve[k]` is solve k's curve. The padding lanes start
+    /// stopped.
+    pub(crate) fn run(&mut self, arch: pulp::Arch, curve: &[&SmoothSegmented; DAMPED_BATCH]) {
+        let (n, np) = (self.n, lanes::padded(self.n));
+        if n == 0 {
+            return;
+        }
+        for k in n..np {
+            (self.live[k], self.other[k]) = (0.0, 0.0);
+        }
+        arch.dispatch(DampedPass { l: self, curve });
+    }
+
+    fn load_segment(&mut self, k: usize, c: &SmoothSegmented, i: usize) {
         for j in 0..6 {
             (self.cx[j][k], self.cy[j][k]) = (c.cx[i][j], c.cy[i][j]);
         }
     }
+}
 
+impl DampedPass<'_, '_> {
     /// The rest of lane k's iteration (`Damped::step` after Newton's step in u failed): the
     /// step in v, bisecting if need be, then the new segment and u.
     fn step_in_v(&mut self, k: usize) {
-        let (x, g, dx, dy) = (self.x[k], self.g[k], self.dx[k], self.dy[k]);
-        let (a, b, lo, hi) = (self.a[k], self.b[k], self.lo[k], self.hi[k]);
+        let l = &mut *self.l;
+        let (x, g, dx, dy) = (l.x[k], l.g[k], l.dx[k], l.dy[k]);
+        let (a, b, lo, hi) = (l.a[k], l.b[k], l.lo[k], l.hi[k]);
         let mut vn = x - g / (a * dy / dx + b);
         if !(vn > lo && vn < hi) || vn == x {
             vn = 0.5 * (lo + hi);
         }
         if vn == x {
-            self.live[k] = 0.0;
+            l.live[k] = 0.0;
             return;
         }
         let c = self.curve[k];
         let i = c.index(vn);
-        self.u[k] = c.solve_u(i, vn);
-        self.load_segment(k, i);
-        self.live[k] = 1.0;
+        l.u[k] = c.solve_u(i, vn);
+        l.load_segment(k, c, i);
+        l.live[k] = 1.0;
     }
 }
 
-impl pulp::WithSimd for &mut DampedLanes<'_> {
+impl pulp::WithSimd for DampedPass<'_, '_> {
     type Output = ();
     #[inline(always)]
-    fn with_simd<S: pulp::Simd>(self, s: S) {
+    fn with_simd<S: pulp::Simd>(mut self, s: S) {
         use lanes::F;
         let (zero, one) = (F::splat(s, 0.0), F::splat(s, 1.0));
+        let np = lanes::padded(self.l.n);
         for _ in 0..MAX_ITERATIONS {
             let mut any = false;
-            for k in 0..self.n / S::F64_LANES {
-                let live = ld_lanes(s, &self.live, k).gt(zero);
+            let l = &mut *self.l;
+            for k in 0..np / S::F64_LANES {
+                let live = ld_lanes(s, &l.live, k).gt(zero);
                 if !live.any() {
                     continue;
                 }
                 any = true;
                 // `Damped::step`, lane by lane, up to Newton's step in u.
-                let (px, py) = (ld6(s, &self.cx, k), ld6(s, &self.cy, k));
-                let (a, b) = (ld_lanes(s, &self.a, k), ld_lanes(s, &self.b, k));
-                let (u, tol) = (ld_lanes(s, &self.u, k), ld_lanes(s, &self.tol, k));
+                let (px, py) = (ld6(s, &l.cx, k), ld6(s, &l.cy, k));
+                let (a, b) = (ld_lanes(s, &l.a, k), ld_lanes(s, &l.b, k));
+                let (u, tol) = (ld_lanes(s, &l.u, k), ld_lanes(s, &l.tol, k));
                 let (x, y) = (horner(u, &px), horner(u, &py));
-                let (x_was, y_was) = (ld_lanes(s, &self.x, k), ld_lanes(s, &self.y, k));
-                st_lanes(&mut self.x, k, F::select(live, x, x_was));
-                st_lanes(&mut self.y, k, F::select(live, y, y_was));
-                let g = a * y + b * x - ld_lanes(s, &self.target, k);
+                let (x_was, y_was) = (ld_lanes(s, &l.x, k), ld_lanes(s, &l.y, k));
+                st_lanes(&mut l.x, k, F::select(live, x, x_was));
+                st_lanes(&mut l.y, k, F::select(live, y, y_was));
+                let g = a * y + b * x - ld_lanes(s, &l.target, k);
                 let on = live & !(g.le(tol) & g.ge(-tol));
                 let up = g.gt(zero);
-                let (lo, hi) = (ld_lanes(s, &self.lo, k), ld_lanes(s, &self.hi, k));
+                let (lo, hi) = (ld_lanes(s, &l.lo, k), ld_lanes(s, &l.hi, k));
                 let hi = F::select(on & up, hi.min(x), hi);
                 let lo = F::select(on & !up, lo.max(x), lo);
                 let (dx, dy) = (horner_du(u, &px), horner_du(u, &py));
@@ -352,21 +400,21 @@ impl pulp::WithSimd for &mut DampedLanes<'_> {
                 let xn = horner(next, &px);
                 let cont = moved & xn.gt(lo) & xn.lt(hi);
                 let other = on & !(unit & next.eq(u)) & !cont;
-                st_lanes(&mut self.u, k, F::select(moved, next, u));
-                st_lanes(&mut self.lo, k, lo);
-                st_lanes(&mut self.hi, k, hi);
-                st_lanes(&mut self.live, k, F::select(cont, one, zero));
-                st_lanes(&mut self.other, k, F::select(other, one, zero));
-                st_lanes(&mut self.g, k, g);
-                st_lanes(&mut self.dx, k, dx);
-                st_lanes(&mut self.dy, k, dy);
+                st_lanes(&mut l.u, k, F::select(moved, next, u));
+                st_lanes(&mut l.lo, k, lo);
+                st_lanes(&mut l.hi, k, hi);
+                st_lanes(&mut l.live, k, F::select(cont, one, zero));
+                st_lanes(&mut l.other, k, F::select(other, one, zero));
+                st_lanes(&mut l.g, k, g);
+                st_lanes(&mut l.dx, k, dx);
+                st_lanes(&mut l.dy, k, dy);
             }
             if !any {
                 break;
             }
-            for k in 0..self.n {
-                if self.other[k] != 0.0 {
-                    self.other[k] = 0.0;
+            for k in 0..np {
+                if self.l.other[k] != 0.0 {
+                    self.l.other[k] = 0.0;
                     self.step_in_v(k);
                 }
             }
@@ -404,7 +452,13 @@ impl<'a> Inversion<'a> {
     /// y(u) of the curve [-].
     #[inline]
     pub fn value(&self) -> f64 {
-        horner(self.u, &self.c.cy[self.i])
+        self.c.segment_value(self.i, self.u)
+    }
+
+    /// The segment it inverts on.
+    #[inline]
+    pub(crate) fn segment(&self) -> usize {
+        self.i
     }
 }
 
@@ -465,25 +519,6 @@ pub(crate) struct Damped<'a> {
     /// v and y(v) of the last iterate [-].
     pub x: f64,
     pub y: f64,
-}
-
-impl<'a> Damped<'a> {
-    /// A placeholder (for arrays of solves), never stepped.
-    pub(crate) fn idle(c: &'a SmoothSegmented) -> Self {
-        Damped {
-            c,
-            a: 0.0,
-            b: 1.0,
-            target: 0.0,
-            tol: 0.0,
-            i: 0,
-            u: 0.0,
-            lo: 0.0,
-            hi: 0.0,
-            x: 0.0,
-            y: 0.0,
-        }
-    }
 }
 
 impl Iterate for Damped<'_> {
@@ -653,6 +688,12 @@ impl SmoothSegmented {
             }
         }
         f
+    }
+
+    /// y(u) on segment `i` [-].
+    #[inline]
+    pub(crate) fn segment_value(&self, i: usize, u: f64) -> f64 {
+        horner(u, &self.cy[i])
     }
 
     /// `calcIndex`: the first segment with x in [start, end), else the last.

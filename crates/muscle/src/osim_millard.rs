@@ -8,7 +8,7 @@
 
 use crate::geometry::{Consts, Fiber};
 use crate::osim_curves::{
-    damp_all, invert_all, Damped, DampedStart, Inversion, MillardCurves, Start,
+    DampedLanes, DampedStart, InversionLanes, MillardCurves, SmoothSegmented, Start,
 };
 use crate::output::MuscleOutput;
 use crate::params::{MuscleConfig, MuscleParams, MuscleState};
@@ -111,11 +111,11 @@ pub(crate) fn solve(
     finish(k, beta, fiber, afl, fpe, fse, root)
 }
 
-/// Muscles per pass of [`eval_all`] (its stack arrays).
+/// Muscles per pass of [`eval_all`] (H0918's 18 in one).
 const CHUNK: usize = crate::osim_curves::DAMPED_BATCH;
 
 /// Per muscle of [`eval_all`]: what the solves need and the output keeps.
-#[derive(Clone, Copy, Default)]
+#[derive(Clone, Copy, Debug, Default)]
 struct Pending {
     act: (f64, f64, f64),
     c: Consts,
@@ -128,61 +128,95 @@ struct Pending {
     root: (f64, f64),
 }
 
+/// f_L, f_PE, f_SE: the curves of the statics, in [`Pending::f`]'s order.
+#[inline]
+fn statics_curves(k: &MillardCurves) -> [&SmoothSegmented; 3] {
+    [
+        &k.active_force_length,
+        &k.fiber_force_length,
+        &k.tendon_force_length,
+    ]
+}
+
+/// [`eval_all`]'s arrays, kept between evaluations (in `BatchOutput`), so that no evaluation
+/// zeroes or copies stack arrays of solves.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Scratch {
+    pending: Vec<Pending>,
+    /// Per inversion of the statics: muscle, curve (f_L, f_PE, f_SE) and segment.
+    slot: Vec<(u8, u8, u8)>,
+    inv: InversionLanes,
+    damped: DampedLanes,
+    /// Per damped solve: its muscle.
+    which: Vec<u8>,
+}
+
 /// `MuscleParams::eval` of every muscle (OpenSim Millard, fibre damping `beta`), bit for bit,
-/// with the Newton solves of all muscles solved together in SIMD lanes (`osim_curves::{invert_all, damp_all}`): first the
-/// u(x) inversions of f_L, f_PE, f_SE, then those of each equilibrium's first guess, then the
-/// equilibria. `input(i)` reads muscle i's state, excitation and MTU length; `emit` takes
-/// its output, without the pennation (NaN), and its fibre geometry (for the pennation);
-/// `arch` is the instruction set of the solves' lanes.
+/// with the Newton solves of all muscles solved together in SIMD lanes
+/// (`osim_curves::{InversionLanes, DampedLanes}`): first the u(x) inversions of f_L, f_PE,
+/// f_SE, then those of each equilibrium's first guess, then the equilibria. `input(i)` reads
+/// muscle i's state, excitation and MTU length; `emit` takes its output, without the
+/// pennation (NaN), and its fibre geometry (for the pennation); `arch` is the instruction set
+/// of the solves' lanes.
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn eval_all(
     arch: pulp::Arch,
+    scratch: &mut Scratch,
     params: &[MuscleParams],
     cfg: &MuscleConfig,
     beta: f64,
     input: impl Fn(usize) -> (MuscleState, f64, f64),
     mut emit: impl FnMut(usize, &MuscleOutput, &Fiber),
 ) {
+    let Scratch {
+        pending,
+        slot,
+        inv,
+        damped,
+        which,
+    } = scratch;
     for (ci, ps) in params.chunks(CHUNK).enumerate() {
         let base = ci * CHUNK;
-        let idle = &ps[0].millard_curves().force_velocity;
-        let mut m_ = [Pending::default(); CHUNK];
-        let mut inv = [Inversion::new(idle, 0, 0.0, 0.0); 3 * CHUNK];
-        let mut slot = [(0u8, 0u8); 3 * CHUNK];
-        let mut ni = 0;
+        pending.clear();
+        slot.clear();
+        inv.clear();
         for (m, p) in ps.iter().enumerate() {
             let (state, excitation, l_mtu) = input(base + m);
             let k = p.millard_curves();
             let c = consts(p, k);
             let fiber = c.fiber(state.fiber_length, l_mtu);
             let x = [fiber.norm, fiber.norm, 1.0 + fiber.strain];
-            let curves = [
-                &k.active_force_length,
-                &k.fiber_force_length,
-                &k.tendon_force_length,
-            ];
-            let pm = &mut m_[m];
-            for (j, (curve, x)) in curves.into_iter().zip(x).enumerate() {
+            let mut pm = Pending {
+                act: p.activation_terms(cfg, &state, excitation),
+                c,
+                fiber,
+                guess: v_guess(p, &c, &state),
+                ..Pending::default()
+            };
+            for (j, (curve, x)) in statics_curves(k).into_iter().zip(x).enumerate() {
                 match curve.start(x) {
                     Start::Done(y) => pm.f[j] = y,
                     Start::Invert(q) => {
-                        (inv[ni], slot[ni]) = (q, (m as u8, j as u8));
-                        ni += 1;
+                        inv.push(&q);
+                        slot.push((m as u8, j as u8, q.segment() as u8));
                     }
                 }
             }
-            (pm.act, pm.c, pm.fiber) = (p.activation_terms(cfg, &state, excitation), c, fiber);
-            pm.guess = v_guess(p, &c, &state);
+            pending.push(pm);
         }
-        invert_all(arch, &mut inv[..ni]);
-        for (q, &(m, j)) in inv[..ni].iter().zip(&slot[..ni]) {
-            m_[m as usize].f[j as usize] = q.value();
+        inv.run(arch);
+        for (k, &(m, j, i)) in slot.iter().enumerate() {
+            let curve = statics_curves(ps[m as usize].millard_curves())[j as usize];
+            pending[m as usize].f[j as usize] = curve.segment_value(i as usize, inv.u(k));
         }
         // The equilibria: their first guesses' inversions, then Newton in u.
-        let mut damped = [Damped::idle(idle); CHUNK];
-        let mut which = [0u8; CHUNK];
-        let mut nd = 0;
+        let idle = &ps[0].millard_curves().force_velocity;
+        let mut curve = [idle; CHUNK];
+        inv.clear();
+        damped.clear();
+        which.clear();
         for (m, p) in ps.iter().enumerate() {
-            let pm = &mut m_[m];
+            let pm = &mut pending[m];
             let [fl, fpe, fse] = pm.f;
             let (afl, target) = balance(pm.act.1, &pm.fiber, fl, fpe, fse);
             pm.afl = afl;
@@ -190,21 +224,22 @@ pub(crate) fn eval_all(
             match fv.damped_start(afl, beta, target, TOL, pm.guess) {
                 DampedStart::Done(v, y) => pm.root = (v, y),
                 DampedStart::Solve(q, d) => {
-                    (inv[nd], damped[nd], which[nd]) = (q, d, m as u8);
-                    nd += 1;
+                    inv.push(&q);
+                    curve[damped.push(&d)] = fv;
+                    which.push(m as u8);
                 }
             }
         }
-        invert_all(arch, &mut inv[..nd]);
-        for (d, q) in damped[..nd].iter_mut().zip(&inv[..nd]) {
-            d.u = q.u;
+        inv.run(arch);
+        for k in 0..which.len() {
+            damped.set_u(k, inv.u(k));
         }
-        damp_all(arch, &mut damped[..nd]);
-        for (d, &m) in damped[..nd].iter().zip(&which[..nd]) {
-            m_[m as usize].root = (d.x, d.y);
+        damped.run(arch, &curve);
+        for (k, &m) in which.iter().enumerate() {
+            pending[m as usize].root = damped.root(k);
         }
         for (m, p) in ps.iter().enumerate() {
-            let pm = &m_[m];
+            let pm = &pending[m];
             let [_, fpe, fse] = pm.f;
             let s = finish(
                 p.millard_curves(),
