@@ -53,6 +53,8 @@ pub struct MuscleBatch {
     cfg: MuscleConfig,
     arch: pulp::Arch,
     c: Consts,
+    /// The OpenSim Millard muscles' curves and constants (`MuscleModel::OpenSimMillard`).
+    osim: crate::osim_millard::Tables,
 }
 
 /// Inputs per muscle (structure of arrays, length [`MuscleBatch::padded_len`]).
@@ -227,6 +229,7 @@ impl MuscleBatch {
             cfg: *cfg,
             arch,
             c: Consts::default(),
+            osim: Default::default(),
         };
         b.update(params, cfg);
         b
@@ -285,6 +288,10 @@ impl MuscleBatch {
         let np = padded(n);
         self.n = n;
         self.cfg = *cfg;
+        self.osim = match cfg.model {
+            MuscleModel::OpenSimMillard { .. } => crate::osim_millard::Tables::new(params),
+            _ => Default::default(),
+        };
         let c = &mut self.c;
         for v in [
             &mut c.l_opt,
@@ -351,6 +358,7 @@ impl MuscleBatch {
                 crate::osim_millard::eval_all(
                     self.arch,
                     &mut scratch,
+                    &self.osim,
                     params,
                     &self.cfg,
                     beta,

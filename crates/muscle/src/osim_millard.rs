@@ -138,6 +138,43 @@ fn statics_curves(k: &MillardCurves) -> [&SmoothSegmented; 3] {
     ]
 }
 
+/// What [`eval_all`] reads of the muscles that depends only on their parameters, built once
+/// per batch: each distinct set of curves once (H0918v3.osim's 18 muscles share one, so the
+/// solves read 15 KB of curve tables, not 18 copies that do not fit the L1 cache), and each
+/// muscle's constants.
+#[derive(Clone, Debug, Default)]
+pub(crate) struct Tables {
+    curves: Vec<MillardCurves>,
+    /// Per muscle: its curves in `curves`, and its constants.
+    curve_of: Vec<usize>,
+    consts: Vec<Consts>,
+}
+
+impl Tables {
+    pub(crate) fn new(params: &[MuscleParams]) -> Self {
+        let mut t = Tables::default();
+        for p in params {
+            let k = p.millard_curves();
+            let i = match t.curves.iter().position(|c| c == k) {
+                Some(i) => i,
+                None => {
+                    t.curves.push(*k);
+                    t.curves.len() - 1
+                }
+            };
+            t.curve_of.push(i);
+            t.consts.push(consts(p, k));
+        }
+        t
+    }
+
+    /// Muscle `m`'s curves (equal to its `millard_curves()`) and constants.
+    #[inline]
+    fn of(&self, m: usize) -> (&MillardCurves, &Consts) {
+        (&self.curves[self.curve_of[m]], &self.consts[m])
+    }
+}
+
 /// [`eval_all`]'s arrays, kept between evaluations (in `BatchOutput`), so that no evaluation
 /// zeroes or copies stack arrays of solves.
 #[derive(Clone, Debug, Default)]
@@ -157,11 +194,12 @@ pub(crate) struct Scratch {
 /// f_SE, then those of each equilibrium's first guess, then the equilibria. `input(i)` reads
 /// muscle i's state, excitation and MTU length; `emit` takes its output, without the
 /// pennation (NaN), and its fibre geometry (for the pennation); `arch` is the instruction set
-/// of the solves' lanes.
+/// of the solves' lanes; `tables` are those of `params`.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn eval_all(
     arch: pulp::Arch,
     scratch: &mut Scratch,
+    tables: &Tables,
     params: &[MuscleParams],
     cfg: &MuscleConfig,
     beta: f64,
@@ -182,8 +220,7 @@ pub(crate) fn eval_all(
         inv.clear();
         for (m, p) in ps.iter().enumerate() {
             let (state, excitation, l_mtu) = input(base + m);
-            let k = p.millard_curves();
-            let c = consts(p, k);
+            let (k, &c) = tables.of(base + m);
             let fiber = c.fiber(state.fiber_length, l_mtu);
             let x = [fiber.norm, fiber.norm, 1.0 + fiber.strain];
             let mut pm = Pending {
@@ -206,21 +243,21 @@ pub(crate) fn eval_all(
         }
         inv.run(arch);
         for (k, &(m, j, i)) in slot.iter().enumerate() {
-            let curve = statics_curves(ps[m as usize].millard_curves())[j as usize];
+            let curve = statics_curves(tables.of(base + m as usize).0)[j as usize];
             pending[m as usize].f[j as usize] = curve.segment_value(i as usize, inv.u(k));
         }
         // The equilibria: their first guesses' inversions, then Newton in u.
-        let idle = &ps[0].millard_curves().force_velocity;
+        let idle = &tables.of(base).0.force_velocity;
         let mut curve = [idle; CHUNK];
         inv.clear();
         damped.clear();
         which.clear();
-        for (m, p) in ps.iter().enumerate() {
+        for m in 0..ps.len() {
             let pm = &mut pending[m];
             let [fl, fpe, fse] = pm.f;
             let (afl, target) = balance(pm.act.1, &pm.fiber, fl, fpe, fse);
             pm.afl = afl;
-            let fv = &p.millard_curves().force_velocity;
+            let fv = &tables.of(base + m).0.force_velocity;
             match fv.damped_start(afl, beta, target, TOL, pm.guess) {
                 DampedStart::Done(v, y) => pm.root = (v, y),
                 DampedStart::Solve(q, d) => {
@@ -242,7 +279,7 @@ pub(crate) fn eval_all(
             let pm = &pending[m];
             let [_, fpe, fse] = pm.f;
             let s = finish(
-                p.millard_curves(),
+                tables.of(base + m).0,
                 beta,
                 pm.fiber,
                 pm.afl,
