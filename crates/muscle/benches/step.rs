@@ -61,6 +61,16 @@ fn bench(c: &mut Criterion) {
                 ..Default::default()
             },
         ),
+        // OpenSim's Millard2012EquilibriumMuscle with its default curves and H0918v3.osim's
+        // fibre damping (issue 30: the `.osim` engine's muscle stage).
+        (
+            "opensim-millard+opensim",
+            MuscleConfig {
+                model: MuscleModel::OpenSimMillard { beta: 0.1 },
+                activation: ActivationModel::OpenSim,
+                ..Default::default()
+            },
+        ),
     ] {
         let states: Vec<MuscleState> = ms
             .iter()
