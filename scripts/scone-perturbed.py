@@ -3,11 +3,14 @@
 and 30 copies of it perturbed by +-0.1 % (issue 30; docs/status/i30-scone.md).
 
     scripts/scone-perturbed.py --sconecmd /tmp/scone-osim/build/bin/sconecmd [--n 30]
-        [--sigma 0.001] [--bin target/release/cpg-walk] [--only-scone|--only-cpg] [--tsv OUT]
+        [--sigma 0.001 | --one-ulp] [--bin target/release/cpg-walk] [--only-scone|--only-cpg]
+        [--tsv OUT]
 
 Copy k is tests/fidelity.rs's `perturbed(dir, par, k, 0.001)` (its xorshift64* / Box-Muller stream,
 the same seeds 0..29, value and mean columns scaled by 1 + sigma N(0, 1), Rust's `{:e}` text), so
-a copy here is bit for bit the copy the test replays. Each copy runs
+a copy here is bit for bit the copy the test replays. With --one-ulp, copy k is instead the
+published file with only parameter line k's value moved up by one ulp (math.nextafter), the
+smallest change a parameter can have (docs/status/i30-osimver.md). Each copy runs
     sconecmd -e pK.par -q -l 3          (pK.scone beside it, SCONE's rule for finding the scenario)
 from a folder whose models/, init/, controllers/, measures/ are the repository's models/opensim
 (a verbatim copy of SCONE's examples3), and
@@ -73,6 +76,22 @@ def perturbed_text(text, seed, sigma):
     return "\n".join(out) + "\n"
 
 
+def one_ulp_text(text, k):
+    """The published values with only line k's value (column 1) moved up by one ulp."""
+    out = []
+    for i, line in enumerate(text.splitlines()):
+        f = line.split("\t")
+        for c in (1, 2):
+            if c < len(f):
+                try:
+                    v = float(f[c].strip())
+                except ValueError:
+                    continue
+                f[c] = rust_exp(math.nextafter(v, math.inf) if (i, c) == (k, 1) else v)
+        out.append("\t".join(f))
+    return "\n".join(out) + "\n"
+
+
 def run_scone(sconecmd, work, name, par_text, extra):
     """sconecmd -e on par_text in `work`: (simulated time [s], fitness, wall [s], cpu [s])."""
     par = os.path.join(work, name + ".par")
@@ -111,6 +130,7 @@ def main():
     ap.add_argument("--n", type=int, default=30)
     ap.add_argument("--first", type=int, default=0)
     ap.add_argument("--sigma", type=float, default=0.001)
+    ap.add_argument("--one-ulp", action="store_true", help="copy k: parameter k moved by one ulp")
     ap.add_argument("--only-scone", action="store_true")
     ap.add_argument("--only-cpg", action="store_true")
     ap.add_argument("--tsv", help="also write the rows here")
@@ -128,7 +148,7 @@ def main():
     print(head, flush=True)
     tally = [0, 0]
     for k in range(a.first, a.first + a.n):
-        pt = perturbed_text(text, k, a.sigma)
+        pt = one_ulp_text(text, k) if a.one_ulp else perturbed_text(text, k, a.sigma)
         row = [str(k)]
         if not a.only_cpg:
             t, fit, wall, cpu, _ = run_scone(a.sconecmd, work, f"p{k}", pt, [])
@@ -145,7 +165,8 @@ def main():
             row += ["", "", ""]
         rows.append("\t".join(row))
         print(rows[-1], flush=True)
-    print(f"# walked 20 s: SCONE {tally[0]} of {a.n}, cpg-walk {tally[1]} of {a.n} (sigma {a.sigma})")
+    how = "one ulp" if a.one_ulp else f"sigma {a.sigma}"
+    print(f"# walked 20 s: SCONE {tally[0]} of {a.n}, cpg-walk {tally[1]} of {a.n} ({how})")
     if a.tsv:
         open(a.tsv, "w").write("\n".join(rows) + "\n")
     if not a.keep:
