@@ -6,7 +6,9 @@
     scripts/scone-divergence.py SCONE.sto CPG.sto [--deg 1 5]
 
 Rotational coordinates only (those with a speed and not *_tx/_ty/_tz); cpg-walk's values are
-linearly interpolated at SCONE's rows; the window ends where the shorter run ends."""
+linearly interpolated at SCONE's rows; the window ends where the shorter run ends. The second file
+may also be a SCONE `.sto` (its `/jointset/J/C/value` names are read as `C`), to compare two SCONE
+runs (docs/status/i30-osimver.md §4)."""
 import argparse, bisect, math, sys
 
 
@@ -25,7 +27,12 @@ ap.add_argument("--deg", type=float, nargs="+", default=[1.0, 5.0])
 a = ap.parse_args()
 sl, sr = read_sto(a.scone)
 cl, cr = read_sto(a.cpg)
-ci = {l: i for i, l in enumerate(cl)}
+def short(label):
+    """SCONE's `/jointset/J/C/value` as `C`; any other label as it is."""
+    return label.split("/")[-2] if label.startswith("/jointset/") and label.endswith("/value") else label
+
+
+ci = {short(l): i for i, l in enumerate(cl)}
 pairs = []  # (name, scone column, cpg column)
 for i, l in enumerate(sl):
     if l.startswith("/jointset/") and l.endswith("/value"):
