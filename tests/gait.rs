@@ -335,3 +335,25 @@ fn the_opensim_gait_optimized_on_cpg_walk_walks_20_s_replayed_bare() {
     assert_walks(&s, 20.0);
     assert_eq!(num(&s, "fitness"), 0.8749793645984251);
 }
+
+#[test]
+fn the_geyer_herr_gait_optimized_on_the_osim_model_walks_20_s_replayed_bare() {
+    // Issue 30, both models in the study (models/osim/README.md): the study's reference
+    // controller optimized on H0918v3.osim, replayed with no --scenario, to the bit of the
+    // run's best; at the study's speed (>= 1.0 m/s). It walks 40 s too (fitness 5.2695).
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = dir.path().join("gh-osim.mcap");
+    let o = common::succeeds(
+        common::bin()
+            .args([
+                "replay",
+                "models/osim/gh2010-h0918v3-osim.par",
+                "--json",
+                "--out",
+            ])
+            .arg(&mcap),
+    );
+    let s: Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_walks(&s, 20.0);
+    assert_eq!(num(&s, "fitness"), 3.7254315685883608);
+}
