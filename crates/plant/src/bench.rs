@@ -290,6 +290,27 @@ pub fn stage_costs_with(
 ) -> StageCosts {
     let u = vec![excitation; model.num_muscles()];
     let mut d = Data::new(model);
+    let (mut s, mut states) = (*init, Vec::with_capacity(20));
+    for _ in 0..20 {
+        for _ in 0..20 {
+            if step::step(model, &mut s, &mut d, &u, 0.005).is_err() {
+                break;
+            }
+        }
+        states.push(s);
+    }
+    stage_costs_at(model, &states, excitation, reps, now)
+}
+
+/// As [`stage_costs_with`] at the given states (e.g. along another run), every excitation
+/// `excitation` [-]: the mean over the states of each stage's fastest batch.
+pub fn stage_costs_at(
+    model: &Model,
+    states: &[State],
+    excitation: f64,
+    reps: u32,
+    now: &dyn Fn() -> f64,
+) -> StageCosts {
     let time = |f: &mut dyn FnMut()| {
         let mut best = f64::INFINITY;
         for _ in 0..5 {
@@ -301,21 +322,15 @@ pub fn stage_costs_with(
         }
         best
     };
-    let (mut s, mut sum, mut n) = (*init, StageCosts::default(), 0.0f64);
-    for _ in 0..20 {
-        for _ in 0..20 {
-            if step::step(model, &mut s, &mut d, &u, 0.005).is_err() {
-                break;
-            }
-        }
-        let mut runner = StageRunner::new(model, &s, excitation);
+    let mut sum = StageCosts::default();
+    for s in states {
+        let mut runner = StageRunner::new(model, s, excitation);
         for stage in Stage::ALL {
             *sum.of_mut(stage) += time(&mut || runner.run(stage));
         }
-        n += 1.0;
     }
     for stage in Stage::ALL {
-        *sum.of_mut(stage) /= n.max(1.0);
+        *sum.of_mut(stage) /= (states.len() as f64).max(1.0);
     }
     sum
 }

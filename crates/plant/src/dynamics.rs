@@ -2,7 +2,7 @@
 //! assembly M = Σ mJᵀJ + I jᵀj (what CRBA computes), bias forces from gravity and velocity
 //! products (what RNEA computes), and the Cholesky solve.
 
-use crate::kinematics::{perp, Kinematics};
+use crate::kinematics::{leg_links, perp, subtree_sums, Kinematics, LegLinks};
 use crate::model::*;
 
 /// Generalized COM Jacobian columns of link `l`, as (DOF index, 2-vector) pairs; returns the count.
@@ -29,22 +29,29 @@ fn com_columns(
 /// with m_e = Σm, S_e = Σm c, J_e = Σ(m|c|² + I) over e's subtree; M_{tx,e} = −(S_e − m_e p_e)_y,
 /// M_{ty,e} = (S_e − m_e p_e)_x; M_{tx,tx} = M_{ty,ty} = total mass. Positions relative to the
 /// root origin (no cancellation far from the start).
-#[inline(always)]
 pub fn mass_matrix(model: &Model, k: &Kinematics, m: &mut MatN) {
+    mass_matrix_legs(model, leg_links(model).as_ref(), k, m);
+}
+
+/// [`mass_matrix`] with the model's [`leg_links`] (cached by the caller): the same bits, its
+/// subtree sums in registers where the model has two legs ([`subtree_sums`]).
+#[inline(always)]
+pub fn mass_matrix_legs(model: &Model, legs: Option<&LegLinks>, k: &Kinematics, m: &mut MatN) {
     let o = k.origin[0];
+    // Per link its own m, m c and m|c|² + I, then the sums over its subtree, each own term
+    // after its children's (0 + children + own).
     let (mut ms, mut ss, mut js) = ([0.0; NLINK], [V2::zeros(); NLINK], [0.0; NLINK]);
-    for (l, link) in model.links.iter().enumerate().rev() {
+    for (l, link) in model.links.iter().enumerate() {
         let c = k.com[l] - o;
-        ms[l] += link.mass;
-        ss[l] += link.mass * c;
-        js[l] += link.mass * c.norm_squared() + link.inertia;
-        if let Some(p) = link.parent {
-            ms[p] += ms[l];
-            let s = ss[l];
-            ss[p] += s;
-            js[p] += js[l];
-        }
+        ms[l] = link.mass;
+        ss[l] = link.mass * c;
+        js[l] = link.mass * c.norm_squared() + link.inertia;
     }
+    let ms = subtree_sums(model, legs, &ms, Some(0.0));
+    let ss = subtree_sums(model, legs, &ss, Some(V2::zeros()));
+    let js = subtree_sums(model, legs, &js, Some(0.0));
+    // Pivots relative to the root origin, once per DOF.
+    let pv: [V2; NDOF] = std::array::from_fn(|d| k.pivot[d] - o);
     // (A whole-matrix store; `fill` walks nalgebra's element iterator.)
     *m = MatN::zeros();
     let RootDofs { tx, ty, .. } = model.root_dofs;
@@ -58,13 +65,13 @@ pub fn mass_matrix(model: &Model, k: &Kinematics, m: &mut MatN) {
     for (l, link) in model.links.iter().enumerate() {
         // With r_e = S_e − m_e p_e and A_e = J_e − S_e·p_e: M_de = A_e − r_e·p_d.
         let e = link.dof;
-        let pe = k.pivot[e] - o;
+        let pe = pv[e];
         let r = ss[l] - ms[l] * pe;
         let a = js[l] - ss[l].dot(&pe);
         set(tx, e, -r.y);
         set(ty, e, r.x);
         for &d in &link.chain[..link.chain_len] {
-            set(d, e, a - r.dot(&(k.pivot[d] - o)));
+            set(d, e, a - r.dot(&pv[d]));
         }
     }
 }
@@ -174,29 +181,7 @@ pub fn solve_damped(
 /// The DOFs of the two legs, top down, when the hinges form exactly two chains of three links
 /// below the root (H0918: hip, knee, ankle); else None.
 pub fn leg_chains(model: &Model) -> Option<[[usize; 3]; 2]> {
-    let mut legs = [[0usize; 3]; 2];
-    let mut n = 0;
-    let child = |p: usize| {
-        let mut it = (0..NLINK).filter(move |&l| model.links[l].parent == Some(p));
-        match (it.next(), it.next()) {
-            (Some(c), None) => Some(Some(c)),
-            (None, _) => Some(None),
-            _ => None, // branches
-        }
-    };
-    for top in (1..NLINK).filter(|&l| model.links[l].parent == Some(0)) {
-        if n == 2 {
-            return None;
-        }
-        let mid = child(top)??;
-        let low = child(mid)??;
-        if child(low)?.is_some() {
-            return None;
-        }
-        legs[n] = [top, mid, low].map(|l| model.links[l].dof);
-        n += 1;
-    }
-    (n == 2).then_some(legs)
+    leg_links(model).map(|legs| legs.map(|leg| leg.map(|l| model.links[l].dof)))
 }
 
 /// Symmetric 3×3 as (a11, a21, a22, a31, a32, a33).
@@ -390,6 +375,40 @@ mod tests {
         *state ^= *state >> 7;
         *state ^= *state << 17;
         (*state >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+    }
+
+    /// The subtree sums in registers for two legs are the generic pass's, bit for bit: the mass
+    /// matrix and the generalized link wrenches of both H0918 models at random states (the
+    /// `.osim` model's links run in another order than the `.hfd`'s).
+    #[test]
+    fn leg_subtree_sums_are_the_generic_bits() {
+        let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
+        for file in ["models/H0918v3.hfd", "models/opensim/models/H0918v3.osim"] {
+            let m = Model::from_file(format!("{root}/{file}")).unwrap();
+            let legs = leg_links(&m).expect("H0918 has two legs of three links");
+            let mut st = 0x9e37_79b9_7f4a_7c15;
+            for case in 0..500 {
+                let q = VecN::from_fn(|_, _| 2.0 * rng(&mut st));
+                let qd = VecN::from_fn(|_, _| 10.0 * rng(&mut st));
+                let mut k = Kinematics::default();
+                crate::kinematics::kinematics(&m, &q, &qd, &mut k);
+                let (mut a, mut b) = (MatN::zeros(), MatN::zeros());
+                mass_matrix_legs(&m, Some(&legs), &k, &mut a);
+                mass_matrix_legs(&m, None, &k, &mut b);
+                let f = std::array::from_fn(|_| V2::new(rng(&mut st), rng(&mut st)) * 1e3);
+                let n = std::array::from_fn(|_| rng(&mut st) * 1e2);
+                let (mut qa, mut qb) = (VecN::zeros(), VecN::zeros());
+                k.link_wrenches_to_generalized(&m, Some(&legs), f, n, &mut qa);
+                k.link_wrenches_to_generalized(&m, None, f, n, &mut qb);
+                let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(a.as_slice()), bits(b.as_slice()), "{file} case {case}");
+                assert_eq!(
+                    bits(qa.as_slice()),
+                    bits(qb.as_slice()),
+                    "{file} case {case}"
+                );
+            }
+        }
     }
 
     #[test]

@@ -337,6 +337,14 @@ pub(crate) fn skip_after_nonpositive(
     contacts: &mut [ContactForce],
 ) {
     let n = contacts.len().min(os.contact_force_index.len());
+    // Only a sphere in contact whose force is ≤ 0 stops its force's loop; without one (nearly
+    // every evaluation) nothing is skipped, and the sorts below are not needed.
+    if !contacts[..n]
+        .iter()
+        .any(|c| c.depth > 0.0 && c.normal <= 0.0)
+    {
+        return;
+    }
     for force in 0..os.contact_forces.len() {
         // The spheres of this force in contact, sorted by their extent's start along x.
         let mut order: [(f64, usize); MAX_CONTACTS] = [(0.0, 0); MAX_CONTACTS];

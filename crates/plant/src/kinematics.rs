@@ -47,6 +47,107 @@ pub fn cross(a: V2, b: V2) -> f64 {
     a.x * b.y - a.y * b.x
 }
 
+/// The links of a model that is a root (link 0) and exactly two chains of three links below it
+/// (H0918: thigh, shank, foot), each chain top down, in the order of their tops.
+pub type LegLinks = [[usize; 3]; 2];
+
+/// The model's [`LegLinks`], or None for a tree of another shape.
+pub fn leg_links(model: &Model) -> Option<LegLinks> {
+    let mut legs = [[0usize; 3]; 2];
+    let mut n = 0;
+    let child = |p: usize| {
+        let mut it = (0..NLINK).filter(move |&l| model.links[l].parent == Some(p));
+        match (it.next(), it.next()) {
+            (Some(c), None) => Some(Some(c)),
+            (None, _) => Some(None),
+            _ => None, // branches
+        }
+    };
+    if model.links[0].parent.is_some() {
+        return None;
+    }
+    for top in (1..NLINK).filter(|&l| model.links[l].parent == Some(0)) {
+        if n == 2 {
+            return None;
+        }
+        let mid = child(top)??;
+        let low = child(mid)??;
+        if child(low)?.is_some() {
+            return None;
+        }
+        legs[n] = [top, mid, low];
+        n += 1;
+    }
+    (n == 2).then_some(legs)
+}
+
+/// Sums over each link's subtree of `own` (per link), gathered children first: from the last
+/// link down (parents precede children, so each subtree is complete when it is added to its
+/// parent), x[parent] += x[l]. With `zero` the sums start from it and each link's own term is
+/// added after its children's (0 + children + own), else they start from the own term (own +
+/// children). The order of the additions, so the bits, is fixed by the link order; with `legs`
+/// ([`leg_links`]) the same additions run in registers, without a chain of stores and reloads
+/// through the array (the gathers of the bias forces and of the mass matrix).
+#[inline(always)]
+pub fn subtree_sums<T: Copy + std::ops::Add<Output = T>>(
+    model: &Model,
+    legs: Option<&LegLinks>,
+    own: &[T; NLINK],
+    zero: Option<T>,
+) -> [T; NLINK] {
+    let Some(legs) = legs else {
+        let mut x = match zero {
+            Some(z) => [z; NLINK],
+            None => *own,
+        };
+        for l in (0..NLINK).rev() {
+            if zero.is_some() {
+                x[l] = x[l] + own[l];
+            }
+            if let Some(p) = model.links[l].parent {
+                x[p] = x[p] + x[l];
+            }
+        }
+        return x;
+    };
+    // A leg's sums (mid, low, top), bottom up, as the generic pass makes them.
+    #[inline(always)]
+    fn leg<T: Copy + std::ops::Add<Output = T>>(
+        own: &[T; NLINK],
+        zero: Option<T>,
+        [top, mid, low]: [usize; 3],
+    ) -> (T, T, T) {
+        match zero {
+            Some(z) => {
+                let xl = z + own[low];
+                let xm = (z + xl) + own[mid];
+                (xm, xl, (z + xm) + own[top])
+            }
+            None => {
+                let xm = own[mid] + own[low];
+                (xm, own[low], own[top] + xm)
+            }
+        }
+    }
+    let (a, b) = (leg(own, zero, legs[0]), leg(own, zero, legs[1]));
+    // The root gathers the leg with the later top first.
+    let (first, second) = if legs[1][0] > legs[0][0] {
+        (b.2, a.2)
+    } else {
+        (a.2, b.2)
+    };
+    let root = match zero {
+        Some(z) => ((z + first) + second) + own[0],
+        None => (own[0] + first) + second,
+    };
+    let mut x = *own;
+    x[0] = root;
+    for (leg, (xm, xl, xt)) in legs.iter().zip([a, b]) {
+        (x[leg[0]], x[leg[1]], x[leg[2]]) = (xt, xm, xl);
+    }
+    x
+}
+
 /// (q, q̇) ⇒ link angles, origins, COMs, velocities, centripetal accelerations, DOF pivots.
 /// The link angles' sines and cosines come from one SIMD call (`lanes::sincos`, within
 /// 1 ulp of libm).
@@ -179,22 +280,19 @@ impl Kinematics {
     /// origin [N·m] (n = Σ (x − o) × f over the link's point forces): Q_tx, Q_ty = Σ f, and for
     /// the hinge d of link e, Q_d = N_e − (p_d − o) × F_e with (F_e, N_e) summed over e's subtree.
     /// One pass over the links instead of one chain walk per force (equations.md §1.3).
+    /// `legs`: the model's [`leg_links`] (the same bits; see [`subtree_sums`]).
     #[inline(always)]
     pub fn link_wrenches_to_generalized(
         &self,
         model: &Model,
-        mut f: [V2; NLINK],
-        mut n: [f64; NLINK],
+        legs: Option<&LegLinks>,
+        f: [V2; NLINK],
+        n: [f64; NLINK],
         q: &mut VecN,
     ) {
-        // Parents precede children in `links`: children first gathers each subtree.
-        for l in (1..NLINK).rev() {
-            if let Some(p) = model.links[l].parent {
-                let (fl, nl) = (f[l], n[l]);
-                f[p] += fl;
-                n[p] += nl;
-            }
-        }
+        // Each link's own force and moment, then its children's (own + children).
+        let f = subtree_sums(model, legs, &f, None);
+        let n = subtree_sums(model, legs, &n, None);
         let o = self.origin[0];
         let RootDofs { tx, ty, .. } = model.root_dofs;
         q[tx] = f[0].x;

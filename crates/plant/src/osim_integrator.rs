@@ -12,7 +12,9 @@
 //! growth after a step cut short by the report time) and `takeOneStep`'s choice of the step
 //! end (the control step's end when within 0.95…1.001 of a step).
 
-use crate::step::{forward_dynamics, integrate, next_attempt, stage_outputs, Rates, StepError};
+use crate::step::{
+    forward_dynamics, integrate, integrate_from, next_attempt, stage_outputs, Rates, StepError,
+};
 use crate::{Data, Model, State, VecN};
 use std::sync::atomic::AtomicBool;
 
@@ -109,27 +111,32 @@ pub(crate) fn semi_explicit_euler2_steps(
         _ => forward_dynamics(model, state, data, excitations, tau_ext, 0.0)?,
     }
     data.cache = None;
-    let mut s0 = *state;
+    // The accepted state, the trial (two half steps) and the one big step in three buffers
+    // that all start as `state`: each attempt writes every field the model uses, so their
+    // unused muscle slots stay `state`'s, and on acceptance the trial and the accepted state
+    // trade places (no state copies per attempt).
+    let (mut b0, mut b1, mut big) = (*state, *state, *state);
+    let (mut s0, mut s1) = (&mut b0, &mut b1);
+    // The rates at s0, for a retry after a rejection (Simbody too keeps the step start's
+    // derivatives: one realization per attempt plus one per accepted step); loaded when
+    // `data` holds s0's evaluation, at the start and after each accepted step.
+    let mut r0 = Rates::new();
+    r0.load(data);
     let mut steps: u64 = 0;
-    // `data` holds the evaluation at `s0`.
+    // `data` holds the evaluation at `s0`, or (after a rejection) its rates `r0`.
     while t_end - s0.t > 1e-12 * dt_control.max(1.0) {
         next_attempt(&mut steps, s0.t, dt_control, cancel)?;
         let remaining = t_end - s0.t;
         let limited = remaining < 0.95 * h;
         let h_try = if remaining > 1.001 * h { h } else { remaining };
-        // The rates at s0, for a retry after a rejection (Simbody too keeps the step start's
-        // derivatives: one realization per attempt plus one per accepted step).
-        let r0 = Rates::of(data);
-        let mut big = s0;
-        integrate(&mut big, data, h_try);
-        let mut s1 = s0;
-        integrate(&mut s1, data, 0.5 * h_try);
+        integrate_from(s0, &mut big, data, h_try);
+        integrate_from(s0, s1, data, 0.5 * h_try);
         let err = if s1.is_finite(model)
-            && forward_dynamics(model, &s1, data, excitations, tau_ext, 0.0).is_ok()
+            && forward_dynamics(model, s1, data, excitations, tau_ext, 0.0).is_ok()
         {
-            integrate(&mut s1, data, 0.5 * h_try);
+            integrate(s1, data, 0.5 * h_try);
             s1.t = s0.t + h_try;
-            error_norm(model, &s0, &s1, &big)
+            error_norm(model, s0, s1, &big)
         } else {
             f64::INFINITY
         };
@@ -137,22 +144,20 @@ pub(crate) fn semi_explicit_euler2_steps(
         h = next;
         let ok = ok && s1.is_finite(model);
         if ok {
-            if forward_dynamics(model, &s1, data, excitations, tau_ext, 0.0).is_err() {
+            if forward_dynamics(model, s1, data, excitations, tau_ext, 0.0).is_err() {
                 return Err(StepError::NonFinite { t: s1.t });
             }
+            std::mem::swap(&mut s0, &mut s1);
+            r0.load(data);
+            data.accepted_steps += 1;
         } else {
             // A retry starts from s0's rates: for the first step, those of the previous
             // control step's excitations (see above), as Simbody's saved `getPreviousZDot`.
             r0.restore(data);
-        }
-        if ok {
-            s0 = s1;
-            data.accepted_steps += 1;
-        } else {
             data.rejected_steps += 1;
         }
     }
-    *state = s0;
+    *state = *s0;
     state.t = t_end;
     data.step_size = h;
     // `data` holds the evaluation at the final state.

@@ -6,7 +6,7 @@
 
 use crate::dynamics;
 use crate::forces::{self, ContactForce, PathState};
-use crate::kinematics::{cross, kinematics, rot, Kinematics};
+use crate::kinematics::{cross, kinematics, leg_links, rot, Kinematics, LegLinks};
 use crate::model::*;
 use crate::paths::PathGeometry;
 use muscle::{BatchInput, BatchOutput, MuscleBatch, MuscleOutput, MuscleState};
@@ -53,15 +53,17 @@ impl State {
     /// True when every used entry is finite.
     pub fn is_finite(&self, model: &Model) -> bool {
         // v·0 is 0 for finite v and NaN otherwise, so the sum is finite iff every entry is:
-        // one branch instead of one per entry.
-        let mut z = self.t * 0.0;
+        // one branch instead of one per entry; four sums, so that the adds are not one chain.
+        let mut z = [self.t * 0.0, 0.0, 0.0, 0.0];
         for (q, qd) in self.q.as_slice().iter().zip(self.qd.as_slice()) {
-            z += q * 0.0 + qd * 0.0;
+            z[0] += q * 0.0;
+            z[1] += qd * 0.0;
         }
         for m in &self.muscles[..model.num_muscles()] {
-            z += m.activation * 0.0 + m.fiber_length * 0.0;
+            z[2] += m.activation * 0.0;
+            z[3] += m.fiber_length * 0.0;
         }
-        z.is_finite()
+        (z[0] + z[1] + z[2] + z[3]).is_finite()
     }
 }
 
@@ -154,6 +156,8 @@ struct MuscleScratch {
     output: BatchOutput,
     /// The legs' DOFs for the arrow solve (`dynamics::leg_chains`).
     legs: Option<[[usize; 3]; 2]>,
+    /// The legs' links for the subtree sums (`kinematics::leg_links`).
+    leg_links: Option<LegLinks>,
 }
 
 impl MuscleScratch {
@@ -165,6 +169,7 @@ impl MuscleScratch {
             input: BatchInput::new(nm),
             output: BatchOutput::new(nm),
             legs: dynamics::leg_chains(model),
+            leg_links: leg_links(model),
         }
     }
 
@@ -176,6 +181,7 @@ impl MuscleScratch {
             self.geo.update(model);
             self.batch.update(&model.muscles, &model.muscle_config);
             self.legs = dynamics::leg_chains(model);
+            self.leg_links = leg_links(model);
         }
     }
 }
@@ -402,7 +408,7 @@ pub(crate) fn stage_passive_forces(model: &Model, s: &State, d: &mut Data, qf: &
         f[l] = link.mass * (g - k.com_acc0[l]);
         nm[l] = cross(k.com[l] - o, f[l]);
     }
-    k.link_wrenches_to_generalized(model, f, nm, &mut d.qfrc_bias);
+    k.link_wrenches_to_generalized(model, d.msc.leg_links.as_ref(), f, nm, &mut d.qfrc_bias);
     // (Whole-value store: `fill` walks nalgebra's element iterator.)
     d.damping = MatN::zeros();
 
@@ -484,7 +490,7 @@ pub(crate) fn stage_passive_forces(model: &Model, s: &State, d: &mut Data, qf: &
     }
     if any {
         let mut qc = VecN::zeros();
-        k.link_wrenches_to_generalized(model, f, nm, &mut qc);
+        k.link_wrenches_to_generalized(model, d.msc.leg_links.as_ref(), f, nm, &mut qc);
         *qf += qc;
     }
     // `add_contact_damping` fills the lower triangle of each foot's block (in its DOF list's
@@ -587,7 +593,7 @@ pub(crate) fn stage_muscle_forces(
 /// Mass matrix: kin ⇒ M(q) (composite subtree sums, `dynamics::mass_matrix`).
 #[inline(always)]
 pub(crate) fn stage_mass_matrix(model: &Model, d: &mut Data) {
-    dynamics::mass_matrix(model, &d.kin, &mut d.mass_matrix);
+    dynamics::mass_matrix_legs(model, d.msc.leg_links.as_ref(), &d.kin, &mut d.mass_matrix);
 }
 
 /// Solve: (M, D, −h, Q) ⇒ q̈ from (M + hD) q̈ = Q − h (arrow elimination, `dynamics::solve`).
@@ -669,6 +675,32 @@ pub(crate) fn integrate(s: &mut State, d: &Data, h: f64) {
     s.t += h;
 }
 
+/// [`integrate`] of a copy of `s0` into `s`, operation for operation, without the copy: every
+/// field the model uses is written; the unused muscle slots of `s` are left as they are (an
+/// integrator whose buffers all start as one state keeps them equal).
+#[inline(always)]
+pub(crate) fn integrate_from(s0: &State, s: &mut State, d: &Data, h: f64) {
+    s.qd = s0.qd + h * d.qacc;
+    s.q = s0.q + h * s.qd;
+    let o = &d.msc.output;
+    let nm = d.muscles.len();
+    let (rate, len, vel) = (
+        &o.activation_rate[..nm],
+        &o.fiber_length[..nm],
+        &o.fiber_velocity[..nm],
+    );
+    for (m, (st, st0)) in s.muscles[..nm]
+        .iter_mut()
+        .zip(&s0.muscles[..nm])
+        .enumerate()
+    {
+        st.activation = (st0.activation + h * rate[m]).clamp(0.0, 1.0);
+        st.fiber_length = len[m] + h * vel[m];
+        st.fiber_velocity = vel[m];
+    }
+    s.t = s0.t + h;
+}
+
 /// What [`integrate`] reads from an evaluation: q̈ and the muscle states' rates (an error-
 /// controlled integrator keeps them for the step's start, so that a rejected step retries
 /// from there without evaluating it again).
@@ -681,21 +713,26 @@ pub(crate) struct Rates {
 }
 
 impl Rates {
-    /// `d`'s rates.
+    /// No rates yet (all zero), to [`Rates::load`] into.
     #[inline(always)]
-    pub(crate) fn of(d: &Data) -> Rates {
-        let o = &d.msc.output;
-        let nm = d.muscles.len();
-        let mut r = Rates {
-            qacc: d.qacc,
+    pub(crate) fn new() -> Rates {
+        Rates {
+            qacc: VecN::zeros(),
             activation_rate: [0.0; MAX_MUSCLES],
             fiber_length: [0.0; MAX_MUSCLES],
             fiber_velocity: [0.0; MAX_MUSCLES],
-        };
-        r.activation_rate[..nm].copy_from_slice(&o.activation_rate[..nm]);
-        r.fiber_length[..nm].copy_from_slice(&o.fiber_length[..nm]);
-        r.fiber_velocity[..nm].copy_from_slice(&o.fiber_velocity[..nm]);
-        r
+        }
+    }
+
+    /// Becomes `d`'s rates (the model's muscles only; no zeroed temporary per call).
+    #[inline(always)]
+    pub(crate) fn load(&mut self, d: &Data) {
+        let o = &d.msc.output;
+        let nm = d.muscles.len();
+        self.qacc = d.qacc;
+        self.activation_rate[..nm].copy_from_slice(&o.activation_rate[..nm]);
+        self.fiber_length[..nm].copy_from_slice(&o.fiber_length[..nm]);
+        self.fiber_velocity[..nm].copy_from_slice(&o.fiber_velocity[..nm]);
     }
 
     /// Puts them back into `d` (its other fields stay those of its last evaluation).
