@@ -2,7 +2,7 @@
 //! assembly M = Σ mJᵀJ + I jᵀj (what CRBA computes), bias forces from gravity and velocity
 //! products (what RNEA computes), and the Cholesky solve.
 
-use crate::kinematics::{leg_links, perp, subtree_sums, Kinematics, LegLinks};
+use crate::kinematics::{leg_links, perp, subtree_sums, Kinematics, H0918_LEGS};
 use crate::model::*;
 
 /// Generalized COM Jacobian columns of link `l`, as (DOF index, 2-vector) pairs; returns the count.
@@ -30,13 +30,13 @@ fn com_columns(
 /// M_{ty,e} = (S_e − m_e p_e)_x; M_{tx,tx} = M_{ty,ty} = total mass. Positions relative to the
 /// root origin (no cancellation far from the start).
 pub fn mass_matrix(model: &Model, k: &Kinematics, m: &mut MatN) {
-    mass_matrix_legs(model, leg_links(model).as_ref(), k, m);
+    mass_matrix_legs(model, leg_links(model) == Some(H0918_LEGS), k, m);
 }
 
-/// [`mass_matrix`] with the model's [`leg_links`] (cached by the caller): the same bits, its
-/// subtree sums in registers where the model has two legs ([`subtree_sums`]).
+/// [`mass_matrix`], told whether the links are [`H0918_LEGS`] (the caller's cached test): the
+/// same bits, its subtree sums then in registers ([`subtree_sums`]).
 #[inline(always)]
-pub fn mass_matrix_legs(model: &Model, legs: Option<&LegLinks>, k: &Kinematics, m: &mut MatN) {
+pub fn mass_matrix_legs(model: &Model, h0918: bool, k: &Kinematics, m: &mut MatN) {
     let o = k.origin[0];
     // Per link its own m, m c and m|c|² + I, then the sums over its subtree, each own term
     // after its children's (0 + children + own).
@@ -47,9 +47,9 @@ pub fn mass_matrix_legs(model: &Model, legs: Option<&LegLinks>, k: &Kinematics, 
         ss[l] = link.mass * c;
         js[l] = link.mass * c.norm_squared() + link.inertia;
     }
-    let ms = subtree_sums(model, legs, &ms, Some(0.0));
-    let ss = subtree_sums(model, legs, &ss, Some(V2::zeros()));
-    let js = subtree_sums(model, legs, &js, Some(0.0));
+    let ms = subtree_sums(model, h0918, &ms, Some(0.0));
+    let ss = subtree_sums(model, h0918, &ss, Some(V2::zeros()));
+    let js = subtree_sums(model, h0918, &js, Some(0.0));
     // Pivots relative to the root origin, once per DOF.
     let pv: [V2; NDOF] = std::array::from_fn(|d| k.pivot[d] - o);
     // (A whole-matrix store; `fill` walks nalgebra's element iterator.)
@@ -377,15 +377,14 @@ mod tests {
         (*state >> 11) as f64 / (1u64 << 52) as f64 - 1.0
     }
 
-    /// The subtree sums in registers for two legs are the generic pass's, bit for bit: the mass
-    /// matrix and the generalized link wrenches of both H0918 models at random states (the
-    /// `.osim` model's links run in another order than the `.hfd`'s).
+    /// The subtree sums on H0918's constant link indices are the generic pass's, bit for bit:
+    /// the mass matrix and the generalized link wrenches of both H0918 models at random states.
     #[test]
     fn leg_subtree_sums_are_the_generic_bits() {
         let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../..");
         for file in ["models/H0918v3.hfd", "models/opensim/models/H0918v3.osim"] {
             let m = Model::from_file(format!("{root}/{file}")).unwrap();
-            let legs = leg_links(&m).expect("H0918 has two legs of three links");
+            assert_eq!(leg_links(&m), Some(H0918_LEGS), "{file}");
             let mut st = 0x9e37_79b9_7f4a_7c15;
             for case in 0..500 {
                 let q = VecN::from_fn(|_, _| 2.0 * rng(&mut st));
@@ -393,13 +392,13 @@ mod tests {
                 let mut k = Kinematics::default();
                 crate::kinematics::kinematics(&m, &q, &qd, &mut k);
                 let (mut a, mut b) = (MatN::zeros(), MatN::zeros());
-                mass_matrix_legs(&m, Some(&legs), &k, &mut a);
-                mass_matrix_legs(&m, None, &k, &mut b);
+                mass_matrix_legs(&m, true, &k, &mut a);
+                mass_matrix_legs(&m, false, &k, &mut b);
                 let f = std::array::from_fn(|_| V2::new(rng(&mut st), rng(&mut st)) * 1e3);
                 let n = std::array::from_fn(|_| rng(&mut st) * 1e2);
                 let (mut qa, mut qb) = (VecN::zeros(), VecN::zeros());
-                k.link_wrenches_to_generalized(&m, Some(&legs), f, n, &mut qa);
-                k.link_wrenches_to_generalized(&m, None, f, n, &mut qb);
+                k.link_wrenches_to_generalized(&m, true, f, n, &mut qa);
+                k.link_wrenches_to_generalized(&m, false, f, n, &mut qb);
                 let bits = |x: &[f64]| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
                 assert_eq!(bits(a.as_slice()), bits(b.as_slice()), "{file} case {case}");
                 assert_eq!(

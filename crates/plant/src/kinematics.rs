@@ -81,71 +81,55 @@ pub fn leg_links(model: &Model) -> Option<LegLinks> {
     (n == 2).then_some(legs)
 }
 
+/// The [`LegLinks`] of H0918 (`.hfd` and `.osim`): pelvis, then each leg's thigh, shank and
+/// foot in turn; [`subtree_sums`] has straight-line code for it.
+pub const H0918_LEGS: LegLinks = [[1, 2, 3], [4, 5, 6]];
+
 /// Sums over each link's subtree of `own` (per link), gathered children first: from the last
 /// link down (parents precede children, so each subtree is complete when it is added to its
 /// parent), x[parent] += x[l]. With `zero` the sums start from it and each link's own term is
 /// added after its children's (0 + children + own), else they start from the own term (own +
-/// children). The order of the additions, so the bits, is fixed by the link order; with `legs`
-/// ([`leg_links`]) the same additions run in registers, without a chain of stores and reloads
-/// through the array (the gathers of the bias forces and of the mass matrix).
+/// children). The order of the additions, so the bits, is fixed by the link order. `h0918`:
+/// the links are [`H0918_LEGS`] (the caller's cached `leg_links(model) == Some(H0918_LEGS)`):
+/// the same additions on constant indices, in registers, without the generic pass's chain of
+/// stores and reloads through the array (the gathers of the bias forces and the mass matrix).
 #[inline(always)]
 pub fn subtree_sums<T: Copy + std::ops::Add<Output = T>>(
     model: &Model,
-    legs: Option<&LegLinks>,
+    h0918: bool,
     own: &[T; NLINK],
     zero: Option<T>,
 ) -> [T; NLINK] {
-    let Some(legs) = legs else {
-        let mut x = match zero {
-            Some(z) => [z; NLINK],
-            None => *own,
-        };
-        for l in (0..NLINK).rev() {
-            if zero.is_some() {
-                x[l] = x[l] + own[l];
-            }
-            if let Some(p) = model.links[l].parent {
-                x[p] = x[p] + x[l];
-            }
+    let o = own;
+    match (h0918, zero) {
+        (true, Some(z)) => {
+            let (x3, x6) = (z + o[3], z + o[6]);
+            let (x2, x5) = ((z + x3) + o[2], (z + x6) + o[5]);
+            let (x1, x4) = ((z + x2) + o[1], (z + x5) + o[4]);
+            // The root gathers the later top (4) first.
+            [((z + x4) + x1) + o[0], x1, x2, x3, x4, x5, x6]
         }
-        return x;
-    };
-    // A leg's sums (mid, low, top), bottom up, as the generic pass makes them.
-    #[inline(always)]
-    fn leg<T: Copy + std::ops::Add<Output = T>>(
-        own: &[T; NLINK],
-        zero: Option<T>,
-        [top, mid, low]: [usize; 3],
-    ) -> (T, T, T) {
-        match zero {
-            Some(z) => {
-                let xl = z + own[low];
-                let xm = (z + xl) + own[mid];
-                (xm, xl, (z + xm) + own[top])
+        (true, None) => {
+            let (x2, x5) = (o[2] + o[3], o[5] + o[6]);
+            let (x1, x4) = (o[1] + x2, o[4] + x5);
+            [(o[0] + x4) + x1, x1, x2, o[3], x4, x5, o[6]]
+        }
+        (false, _) => {
+            let mut x = match zero {
+                Some(z) => [z; NLINK],
+                None => *own,
+            };
+            for l in (0..NLINK).rev() {
+                if zero.is_some() {
+                    x[l] = x[l] + own[l];
+                }
+                if let Some(p) = model.links[l].parent {
+                    x[p] = x[p] + x[l];
+                }
             }
-            None => {
-                let xm = own[mid] + own[low];
-                (xm, own[low], own[top] + xm)
-            }
+            x
         }
     }
-    let (a, b) = (leg(own, zero, legs[0]), leg(own, zero, legs[1]));
-    // The root gathers the leg with the later top first.
-    let (first, second) = if legs[1][0] > legs[0][0] {
-        (b.2, a.2)
-    } else {
-        (a.2, b.2)
-    };
-    let root = match zero {
-        Some(z) => ((z + first) + second) + own[0],
-        None => (own[0] + first) + second,
-    };
-    let mut x = *own;
-    x[0] = root;
-    for (leg, (xm, xl, xt)) in legs.iter().zip([a, b]) {
-        (x[leg[0]], x[leg[1]], x[leg[2]]) = (xt, xm, xl);
-    }
-    x
 }
 
 /// (q, q̇) ⇒ link angles, origins, COMs, velocities, centripetal accelerations, DOF pivots.
@@ -280,19 +264,19 @@ impl Kinematics {
     /// origin [N·m] (n = Σ (x − o) × f over the link's point forces): Q_tx, Q_ty = Σ f, and for
     /// the hinge d of link e, Q_d = N_e − (p_d − o) × F_e with (F_e, N_e) summed over e's subtree.
     /// One pass over the links instead of one chain walk per force (equations.md §1.3).
-    /// `legs`: the model's [`leg_links`] (the same bits; see [`subtree_sums`]).
+    /// `h0918`: the links are [`H0918_LEGS`] (the same bits; see [`subtree_sums`]).
     #[inline(always)]
     pub fn link_wrenches_to_generalized(
         &self,
         model: &Model,
-        legs: Option<&LegLinks>,
+        h0918: bool,
         f: [V2; NLINK],
         n: [f64; NLINK],
         q: &mut VecN,
     ) {
         // Each link's own force and moment, then its children's (own + children).
-        let f = subtree_sums(model, legs, &f, None);
-        let n = subtree_sums(model, legs, &n, None);
+        let f = subtree_sums(model, h0918, &f, None);
+        let n = subtree_sums(model, h0918, &n, None);
         let o = self.origin[0];
         let RootDofs { tx, ty, .. } = model.root_dofs;
         q[tx] = f[0].x;

@@ -6,7 +6,7 @@
 
 use crate::dynamics;
 use crate::forces::{self, ContactForce, PathState};
-use crate::kinematics::{cross, kinematics, leg_links, rot, Kinematics, LegLinks};
+use crate::kinematics::{cross, kinematics, leg_links, rot, Kinematics, H0918_LEGS};
 use crate::model::*;
 use crate::paths::PathGeometry;
 use muscle::{BatchInput, BatchOutput, MuscleBatch, MuscleOutput, MuscleState};
@@ -156,8 +156,8 @@ struct MuscleScratch {
     output: BatchOutput,
     /// The legs' DOFs for the arrow solve (`dynamics::leg_chains`).
     legs: Option<[[usize; 3]; 2]>,
-    /// The legs' links for the subtree sums (`kinematics::leg_links`).
-    leg_links: Option<LegLinks>,
+    /// Whether the links are `kinematics::H0918_LEGS` (straight-line subtree sums).
+    h0918: bool,
 }
 
 impl MuscleScratch {
@@ -169,7 +169,7 @@ impl MuscleScratch {
             input: BatchInput::new(nm),
             output: BatchOutput::new(nm),
             legs: dynamics::leg_chains(model),
-            leg_links: leg_links(model),
+            h0918: leg_links(model) == Some(H0918_LEGS),
         }
     }
 
@@ -181,7 +181,7 @@ impl MuscleScratch {
             self.geo.update(model);
             self.batch.update(&model.muscles, &model.muscle_config);
             self.legs = dynamics::leg_chains(model);
-            self.leg_links = leg_links(model);
+            self.h0918 = leg_links(model) == Some(H0918_LEGS);
         }
     }
 }
@@ -408,7 +408,7 @@ pub(crate) fn stage_passive_forces(model: &Model, s: &State, d: &mut Data, qf: &
         f[l] = link.mass * (g - k.com_acc0[l]);
         nm[l] = cross(k.com[l] - o, f[l]);
     }
-    k.link_wrenches_to_generalized(model, d.msc.leg_links.as_ref(), f, nm, &mut d.qfrc_bias);
+    k.link_wrenches_to_generalized(model, d.msc.h0918, f, nm, &mut d.qfrc_bias);
     // (Whole-value store: `fill` walks nalgebra's element iterator.)
     d.damping = MatN::zeros();
 
@@ -490,7 +490,7 @@ pub(crate) fn stage_passive_forces(model: &Model, s: &State, d: &mut Data, qf: &
     }
     if any {
         let mut qc = VecN::zeros();
-        k.link_wrenches_to_generalized(model, d.msc.leg_links.as_ref(), f, nm, &mut qc);
+        k.link_wrenches_to_generalized(model, d.msc.h0918, f, nm, &mut qc);
         *qf += qc;
     }
     // `add_contact_damping` fills the lower triangle of each foot's block (in its DOF list's
@@ -593,7 +593,7 @@ pub(crate) fn stage_muscle_forces(
 /// Mass matrix: kin ⇒ M(q) (composite subtree sums, `dynamics::mass_matrix`).
 #[inline(always)]
 pub(crate) fn stage_mass_matrix(model: &Model, d: &mut Data) {
-    dynamics::mass_matrix_legs(model, d.msc.leg_links.as_ref(), &d.kin, &mut d.mass_matrix);
+    dynamics::mass_matrix_legs(model, d.msc.h0918, &d.kin, &mut d.mass_matrix);
 }
 
 /// Solve: (M, D, −h, Q) ⇒ q̈ from (M + hD) q̈ = Q − h (arrow elimination, `dynamics::solve`).
