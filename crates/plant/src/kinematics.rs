@@ -47,6 +47,91 @@ pub fn cross(a: V2, b: V2) -> f64 {
     a.x * b.y - a.y * b.x
 }
 
+/// The links of a model that is a root (link 0) and exactly two chains of three links below it
+/// (H0918: thigh, shank, foot), each chain top down, in the order of their tops.
+pub type LegLinks = [[usize; 3]; 2];
+
+/// The model's [`LegLinks`], or None for a tree of another shape.
+pub fn leg_links(model: &Model) -> Option<LegLinks> {
+    let mut legs = [[0usize; 3]; 2];
+    let mut n = 0;
+    let child = |p: usize| {
+        let mut it = (0..NLINK).filter(move |&l| model.links[l].parent == Some(p));
+        match (it.next(), it.next()) {
+            (Some(c), None) => Some(Some(c)),
+            (None, _) => Some(None),
+            _ => None, // branches
+        }
+    };
+    if model.links[0].parent.is_some() {
+        return None;
+    }
+    for top in (1..NLINK).filter(|&l| model.links[l].parent == Some(0)) {
+        if n == 2 {
+            return None;
+        }
+        let mid = child(top)??;
+        let low = child(mid)??;
+        if child(low)?.is_some() {
+            return None;
+        }
+        legs[n] = [top, mid, low];
+        n += 1;
+    }
+    (n == 2).then_some(legs)
+}
+
+/// The [`LegLinks`] of H0918 (`.hfd` and `.osim`): pelvis, then each leg's thigh, shank and
+/// foot in turn; [`subtree_sums`] has straight-line code for it.
+pub const H0918_LEGS: LegLinks = [[1, 2, 3], [4, 5, 6]];
+
+/// Sums over each link's subtree of `own` (per link), gathered children first: from the last
+/// link down (parents precede children, so each subtree is complete when it is added to its
+/// parent), x[parent] += x[l]. With `zero` the sums start from it and each link's own term is
+/// added after its children's (0 + children + own), else they start from the own term (own +
+/// children). The order of the additions, so the bits, is fixed by the link order. `h0918`:
+/// the links are [`H0918_LEGS`] (the caller's cached `leg_links(model) == Some(H0918_LEGS)`):
+/// the same additions on constant indices, in registers, without the generic pass's chain of
+/// stores and reloads through the array (the gathers of the bias forces and the mass matrix).
+#[inline(always)]
+pub fn subtree_sums<T: Copy + std::ops::Add<Output = T>>(
+    model: &Model,
+    h0918: bool,
+    own: &[T; NLINK],
+    zero: Option<T>,
+) -> [T; NLINK] {
+    let o = own;
+    match (h0918, zero) {
+        (true, Some(z)) => {
+            let (x3, x6) = (z + o[3], z + o[6]);
+            let (x2, x5) = ((z + x3) + o[2], (z + x6) + o[5]);
+            let (x1, x4) = ((z + x2) + o[1], (z + x5) + o[4]);
+            // The root gathers the later top (4) first.
+            [((z + x4) + x1) + o[0], x1, x2, x3, x4, x5, x6]
+        }
+        (true, None) => {
+            let (x2, x5) = (o[2] + o[3], o[5] + o[6]);
+            let (x1, x4) = (o[1] + x2, o[4] + x5);
+            [(o[0] + x4) + x1, x1, x2, o[3], x4, x5, o[6]]
+        }
+        (false, _) => {
+            let mut x = match zero {
+                Some(z) => [z; NLINK],
+                None => *own,
+            };
+            for l in (0..NLINK).rev() {
+                if zero.is_some() {
+                    x[l] = x[l] + own[l];
+                }
+                if let Some(p) = model.links[l].parent {
+                    x[p] = x[p] + x[l];
+                }
+            }
+            x
+        }
+    }
+}
+
 /// (q, q̇) ⇒ link angles, origins, COMs, velocities, centripetal accelerations, DOF pivots.
 /// The link angles' sines and cosines come from one SIMD call (`lanes::sincos`, within
 /// 1 ulp of libm).
@@ -179,22 +264,19 @@ impl Kinematics {
     /// origin [N·m] (n = Σ (x − o) × f over the link's point forces): Q_tx, Q_ty = Σ f, and for
     /// the hinge d of link e, Q_d = N_e − (p_d − o) × F_e with (F_e, N_e) summed over e's subtree.
     /// One pass over the links instead of one chain walk per force (equations.md §1.3).
+    /// `h0918`: the links are [`H0918_LEGS`] (the same bits; see [`subtree_sums`]).
     #[inline(always)]
     pub fn link_wrenches_to_generalized(
         &self,
         model: &Model,
-        mut f: [V2; NLINK],
-        mut n: [f64; NLINK],
+        h0918: bool,
+        f: [V2; NLINK],
+        n: [f64; NLINK],
         q: &mut VecN,
     ) {
-        // Parents precede children in `links`: children first gathers each subtree.
-        for l in (1..NLINK).rev() {
-            if let Some(p) = model.links[l].parent {
-                let (fl, nl) = (f[l], n[l]);
-                f[p] += fl;
-                n[p] += nl;
-            }
-        }
+        // Each link's own force and moment, then its children's (own + children).
+        let f = subtree_sums(model, h0918, &f, None);
+        let n = subtree_sums(model, h0918, &n, None);
         let o = self.origin[0];
         let RootDofs { tx, ty, .. } = model.root_dofs;
         q[tx] = f[0].x;
