@@ -660,17 +660,9 @@ pub(crate) fn stage_outputs(model: &Model, d: &mut Data) {
 pub(crate) fn integrate(s: &mut State, d: &Data, h: f64) {
     s.qd += h * d.qacc;
     s.q += h * s.qd;
-    let o = &d.msc.output;
-    let nm = d.muscles.len();
-    let (rate, len, vel) = (
-        &o.activation_rate[..nm],
-        &o.fiber_length[..nm],
-        &o.fiber_velocity[..nm],
-    );
+    let (nm, [rate, len, vel]) = muscle_rates(d);
     for (m, st) in s.muscles[..nm].iter_mut().enumerate() {
-        st.activation = (st.activation + h * rate[m]).clamp(0.0, 1.0);
-        st.fiber_length = len[m] + h * vel[m];
-        st.fiber_velocity = vel[m];
+        muscle_step(st, st.activation, (rate[m], len[m], vel[m]), h);
     }
     s.t += h;
 }
@@ -682,23 +674,39 @@ pub(crate) fn integrate(s: &mut State, d: &Data, h: f64) {
 pub(crate) fn integrate_from(s0: &State, s: &mut State, d: &Data, h: f64) {
     s.qd = s0.qd + h * d.qacc;
     s.q = s0.q + h * s.qd;
-    let o = &d.msc.output;
-    let nm = d.muscles.len();
-    let (rate, len, vel) = (
-        &o.activation_rate[..nm],
-        &o.fiber_length[..nm],
-        &o.fiber_velocity[..nm],
-    );
+    let (nm, [rate, len, vel]) = muscle_rates(d);
     for (m, (st, st0)) in s.muscles[..nm]
         .iter_mut()
         .zip(&s0.muscles[..nm])
         .enumerate()
     {
-        st.activation = (st0.activation + h * rate[m]).clamp(0.0, 1.0);
-        st.fiber_length = len[m] + h * vel[m];
-        st.fiber_velocity = vel[m];
+        muscle_step(st, st0.activation, (rate[m], len[m], vel[m]), h);
     }
     s.t = s0.t + h;
+}
+
+/// The number of muscles and the evaluation's activation rates, fibre lengths and fibre
+/// velocities, as slices of that length.
+#[inline(always)]
+fn muscle_rates(d: &Data) -> (usize, [&[f64]; 3]) {
+    let (o, nm) = (&d.msc.output, d.muscles.len());
+    (
+        nm,
+        [
+            &o.activation_rate[..nm],
+            &o.fiber_length[..nm],
+            &o.fiber_velocity[..nm],
+        ],
+    )
+}
+
+/// [`integrate`]'s muscle from activation `a0` with (ȧ, l_M, l̇_M): explicit Euler of the
+/// activation (clamped to [0, 1]) and the fibre length.
+#[inline(always)]
+fn muscle_step(st: &mut MuscleState, a0: f64, (rate, len, vel): (f64, f64, f64), h: f64) {
+    st.activation = (a0 + h * rate).clamp(0.0, 1.0);
+    st.fiber_length = len + h * vel;
+    st.fiber_velocity = vel;
 }
 
 /// What [`integrate`] reads from an evaluation: q̈ and the muscle states' rates (an error-
