@@ -252,8 +252,7 @@ pub(crate) fn eval_all(
         inv.clear();
         damped.clear();
         which.clear();
-        for m in 0..ps.len() {
-            let pm = &mut pending[m];
+        for (m, pm) in pending.iter_mut().enumerate() {
             let [fl, fpe, fse] = pm.f;
             let (afl, target) = balance(pm.act.1, &pm.fiber, fl, fpe, fse);
             pm.afl = afl;
