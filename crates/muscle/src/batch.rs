@@ -823,20 +823,31 @@ mod tests {
 
     #[test]
     fn update_follows_parameter_changes() {
-        let mut ms = muscles();
-        let cfg = MuscleConfig::default();
-        let mut batch = MuscleBatch::new(&ms, &cfg);
-        ms[3].max_isometric_force *= 2.0;
-        ms[3].pennation_angle = 0.3;
-        batch.update(&ms, &cfg);
-        let inp = inputs(&ms, &mut Rng(7));
-        let mut out = BatchOutput::new(ms.len());
-        let mut want = vec![MuscleOutput::default(); ms.len()];
-        batch.eval(&ms, &inp, &mut out);
-        eval_scalar(&ms, &cfg, &inp, &mut want);
-        for i in 0..ms.len() {
-            assert!(same(out.tendon_force[i], want[i].tendon_force));
-            assert!(same(out.pennation(i), want[i].pennation));
+        // The OpenSim muscles' per-batch tables (shared curves, constants) too: muscle 3 takes
+        // muscle 1's own curves and muscle 1 the defaults, so the shared sets are rebuilt.
+        let opensim = MuscleConfig {
+            model: MuscleModel::OpenSimMillard { beta: 0.1 },
+            activation: ActivationModel::OpenSim,
+            ..Default::default()
+        };
+        for cfg in [MuscleConfig::default(), opensim] {
+            let mut ms = muscles();
+            let mut batch = MuscleBatch::new(&ms, &cfg);
+            ms[3].max_isometric_force *= 2.0;
+            ms[3].pennation_angle = 0.3;
+            ms[3].optimal_fiber_length *= 1.1;
+            assert!(ms[1].opensim_curves.is_some() && ms[3].opensim_curves.is_none());
+            ms[3].opensim_curves = ms[1].opensim_curves.take();
+            batch.update(&ms, &cfg);
+            let inp = inputs(&ms, &mut Rng(7));
+            let mut out = BatchOutput::new(ms.len());
+            let mut want = vec![MuscleOutput::default(); ms.len()];
+            batch.eval(&ms, &inp, &mut out);
+            eval_scalar(&ms, &cfg, &inp, &mut want);
+            for i in 0..ms.len() {
+                assert!(same(out.tendon_force[i], want[i].tendon_force), "{i}");
+                assert!(same(out.pennation(i), want[i].pennation), "{i}");
+            }
         }
     }
 }
