@@ -32,13 +32,22 @@ pub(crate) fn consts(p: &MuscleParams, curves: &MillardCurves) -> Consts {
     Consts::new(p, &d, curves.min_active_norm_length(), 1.0)
 }
 
-/// f_L, f_PE, f_SE at fibre length `l_m` (tendon curve variable l_T/l_s = 1 + strain).
+/// The curves of the statics f_L, f_PE, f_SE and where each is read at `fiber`: the normalized
+/// fibre length, and the tendon curve's variable l_T/l_s = 1 + strain.
+#[inline]
+fn statics_curves<'k>(k: &'k MillardCurves, fiber: &Fiber) -> [(&'k SmoothSegmented, f64); 3] {
+    [
+        (&k.active_force_length, fiber.norm),
+        (&k.fiber_force_length, fiber.norm),
+        (&k.tendon_force_length, 1.0 + fiber.strain),
+    ]
+}
+
+/// f_L, f_PE, f_SE at fibre length `l_m`.
 #[inline]
 fn statics(c: &Consts, k: &MillardCurves, l_m: f64, l_mtu: f64) -> (Fiber, f64, f64, f64) {
     let fiber = c.fiber(l_m, l_mtu);
-    let fl = k.active_force_length.value(fiber.norm);
-    let fpe = k.fiber_force_length.value(fiber.norm);
-    let fse = k.tendon_force_length.value(1.0 + fiber.strain);
+    let [fl, fpe, fse] = statics_curves(k, &fiber).map(|(curve, x)| curve.value(x));
     (fiber, fl, fpe, fse)
 }
 
@@ -118,7 +127,6 @@ const CHUNK: usize = crate::osim_curves::DAMPED_BATCH;
 #[derive(Clone, Copy, Debug, Default)]
 struct Pending {
     act: (f64, f64, f64),
-    c: Consts,
     fiber: Fiber,
     guess: f64,
     /// f_L, f_PE, f_SE [-].
@@ -126,16 +134,6 @@ struct Pending {
     /// The equilibrium's a f_L and (v, f_V(v)).
     afl: f64,
     root: (f64, f64),
-}
-
-/// f_L, f_PE, f_SE: the curves of the statics, in [`Pending::f`]'s order.
-#[inline]
-fn statics_curves(k: &MillardCurves) -> [&SmoothSegmented; 3] {
-    [
-        &k.active_force_length,
-        &k.fiber_force_length,
-        &k.tendon_force_length,
-    ]
 }
 
 /// What [`eval_all`] reads of the muscles that depends only on their parameters, built once
@@ -222,15 +220,13 @@ pub(crate) fn eval_all(
             let (state, excitation, l_mtu) = input(base + m);
             let (k, &c) = tables.of(base + m);
             let fiber = c.fiber(state.fiber_length, l_mtu);
-            let x = [fiber.norm, fiber.norm, 1.0 + fiber.strain];
             let mut pm = Pending {
                 act: p.activation_terms(cfg, &state, excitation),
-                c,
                 fiber,
                 guess: v_guess(p, &c, &state),
                 ..Pending::default()
             };
-            for (j, (curve, x)) in statics_curves(k).into_iter().zip(x).enumerate() {
+            for (j, (curve, x)) in statics_curves(k, &fiber).into_iter().enumerate() {
                 match curve.start(x) {
                     Start::Done(y) => pm.f[j] = y,
                     Start::Invert(q) => {
@@ -243,8 +239,9 @@ pub(crate) fn eval_all(
         }
         inv.run(arch);
         for (k, &(m, j, i)) in slot.iter().enumerate() {
-            let curve = statics_curves(tables.of(base + m as usize).0)[j as usize];
-            pending[m as usize].f[j as usize] = curve.segment_value(i as usize, inv.u(k));
+            let pm = &mut pending[m as usize];
+            let (curve, _) = statics_curves(tables.of(base + m as usize).0, &pm.fiber)[j as usize];
+            pm.f[j as usize] = curve.segment_value(i as usize, inv.u(k));
         }
         // The equilibria: their first guesses' inversions, then Newton in u.
         let idle = &tables.of(base).0.force_velocity;
@@ -277,16 +274,9 @@ pub(crate) fn eval_all(
         for (m, p) in ps.iter().enumerate() {
             let pm = &pending[m];
             let [_, fpe, fse] = pm.f;
-            let s = finish(
-                tables.of(base + m).0,
-                beta,
-                pm.fiber,
-                pm.afl,
-                fpe,
-                fse,
-                pm.root,
-            );
-            let o = p.output_unpennated(pm.act, &pm.c, &s.fiber, s.f_t, s.active, s.passive, s.v);
+            let (k, c) = tables.of(base + m);
+            let s = finish(k, beta, pm.fiber, pm.afl, fpe, fse, pm.root);
+            let o = p.output_unpennated(pm.act, c, &s.fiber, s.f_t, s.active, s.passive, s.v);
             emit(base + m, &o, &s.fiber);
         }
     }

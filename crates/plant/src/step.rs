@@ -735,12 +735,11 @@ impl Rates {
     /// Becomes `d`'s rates (the model's muscles only; no zeroed temporary per call).
     #[inline(always)]
     pub(crate) fn load(&mut self, d: &Data) {
-        let o = &d.msc.output;
-        let nm = d.muscles.len();
+        let (nm, [rate, len, vel]) = muscle_rates(d);
         self.qacc = d.qacc;
-        self.activation_rate[..nm].copy_from_slice(&o.activation_rate[..nm]);
-        self.fiber_length[..nm].copy_from_slice(&o.fiber_length[..nm]);
-        self.fiber_velocity[..nm].copy_from_slice(&o.fiber_velocity[..nm]);
+        self.activation_rate[..nm].copy_from_slice(rate);
+        self.fiber_length[..nm].copy_from_slice(len);
+        self.fiber_velocity[..nm].copy_from_slice(vel);
     }
 
     /// Puts them back into `d` (its other fields stay those of its last evaluation).
