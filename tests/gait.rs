@@ -12,6 +12,19 @@ fn replay(par: &str, scenario: &str) -> Value {
     common::replay(par, scenario, &[])
 }
 
+/// `cpg-walk replay PAR --json` with no `--scenario` (the `.scone` beside it, as a user
+/// replays it), with the MCAP in a temporary folder.
+fn replay_bare(par: &str) -> Value {
+    let dir = tempfile::tempdir().unwrap();
+    let mcap = dir.path().join("replay.mcap");
+    let o = common::succeeds(
+        common::bin()
+            .args(["replay", par, "--json", "--out"])
+            .arg(&mcap),
+    );
+    serde_json::from_slice(&o.stdout).unwrap()
+}
+
 fn num(v: &Value, k: &str) -> f64 {
     v[k].as_f64()
         .unwrap_or_else(|| panic!("`{k}` missing in {v}"))
@@ -319,19 +332,7 @@ fn the_opensim_gait_optimized_on_cpg_walk_walks_20_s_replayed_bare() {
     // Issue 30 (models/osim/README.md): SCONE's OpenSim example optimized on this engine,
     // replayed with no --scenario (its `.scone` beside it), to the bit of the run's best.
     // It walks 40 s too (fitness 0.8696).
-    let dir = tempfile::tempdir().unwrap();
-    let mcap = dir.path().join("osim.mcap");
-    let o = common::succeeds(
-        common::bin()
-            .args([
-                "replay",
-                "models/osim/rs2-h0918v3-osim.par",
-                "--json",
-                "--out",
-            ])
-            .arg(&mcap),
-    );
-    let s: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let s = replay_bare("models/osim/rs2-h0918v3-osim.par");
     assert_walks(&s, 20.0);
     assert_eq!(num(&s, "fitness"), 0.8749793645984251);
 }
@@ -341,19 +342,7 @@ fn the_geyer_herr_gait_optimized_on_the_osim_model_walks_20_s_replayed_bare() {
     // Issue 30, both models in the study (models/osim/README.md): the study's reference
     // controller optimized on H0918v3.osim, replayed with no --scenario, to the bit of the
     // run's best; at the study's speed (>= 1.0 m/s). It walks 40 s too (fitness 5.2695).
-    let dir = tempfile::tempdir().unwrap();
-    let mcap = dir.path().join("gh-osim.mcap");
-    let o = common::succeeds(
-        common::bin()
-            .args([
-                "replay",
-                "models/osim/gh2010-h0918v3-osim.par",
-                "--json",
-                "--out",
-            ])
-            .arg(&mcap),
-    );
-    let s: Value = serde_json::from_slice(&o.stdout).unwrap();
+    let s = replay_bare("models/osim/gh2010-h0918v3-osim.par");
     assert_walks(&s, 20.0);
     assert_eq!(num(&s, "fitness"), 3.7254315685883608);
 }
