@@ -60,24 +60,9 @@ def rust_exp(v):
     return ("-" if v < 0 else "") + out
 
 
-def perturbed_text(text, seed, sigma):
-    """tests/fidelity.rs `perturbed`: columns 1 and 2 of each line scaled by (1 + sigma N)."""
-    rng, out = Normal(seed), []
-    for line in text.splitlines():
-        f = line.split("\t")
-        for k in (1, 2):
-            if k < len(f):
-                try:
-                    v = float(f[k].strip())
-                except ValueError:
-                    continue
-                f[k] = rust_exp(v * (1.0 + sigma * rng.next()))
-        out.append("\t".join(f))
-    return "\n".join(out) + "\n"
-
-
-def one_ulp_text(text, k):
-    """The published values with only line k's value (column 1) moved up by one ulp."""
+def map_values(text, fn):
+    """Columns 1 and 2 (value, mean) of each .par line that parse as numbers replaced by
+    fn(line index, column, value), written as Rust writes f64."""
     out = []
     for i, line in enumerate(text.splitlines()):
         f = line.split("\t")
@@ -87,9 +72,20 @@ def one_ulp_text(text, k):
                     v = float(f[c].strip())
                 except ValueError:
                     continue
-                f[c] = rust_exp(math.nextafter(v, math.inf) if (i, c) == (k, 1) else v)
+                f[c] = rust_exp(fn(i, c, v))
         out.append("\t".join(f))
     return "\n".join(out) + "\n"
+
+
+def perturbed_text(text, seed, sigma):
+    """tests/fidelity.rs `perturbed`: columns 1 and 2 of each line scaled by (1 + sigma N)."""
+    rng = Normal(seed)
+    return map_values(text, lambda i, c, v: v * (1.0 + sigma * rng.next()))
+
+
+def one_ulp_text(text, k):
+    """The published values with only line k's value (column 1) moved up by one ulp."""
+    return map_values(text, lambda i, c, v: math.nextafter(v, math.inf) if (i, c) == (k, 1) else v)
 
 
 def run_scone(sconecmd, work, name, par_text, extra):
